@@ -97,6 +97,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--tolerance", type=_tolerance, help="relative tolerance per pair (default: case)")
     c.add_argument("--method", choices=CALIBRATION_METHODS, help="root finder (default: case)")
     c.add_argument("--resume", action="store_true", help="continue a calibration in --out")
+    c.add_argument(
+        "--start",
+        type=Path,
+        metavar="MICRO_OR_CASE.yaml",
+        help="warm start: begin every pair from these micro-properties (e.g. the micro.yaml of "
+        "a quick calibration) instead of the paper's iteration-1 values",
+    )
     c.add_argument("--resolution", type=_positive_int, help="override packing.resolution")
     c.add_argument("--seed", type=_nonnegative_int, help="override the case seed")
     c.add_argument(
@@ -210,16 +217,39 @@ def cmd_test(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _warm_start(path: Path | None, out: Path, *, resume: bool, write: bool):
+    """The warm-start micro-properties of a calibration in ``out``, kept in ``out/start.yaml``
+    so that ``--resume`` continues with the same start."""
+    from fjcal.config import dump_micro, load_micro
+
+    kept = out / "start.yaml"
+    start = load_micro(path) if path is not None else None
+    if resume and kept.is_file():
+        before = load_micro(kept)
+        if start is not None and start != before:
+            raise CaseError(
+                f"--start {path}: differs from the warm start this calibration began with "
+                f"({kept}); resume without --start or use a new --out directory",
+                key="start",
+            )
+        return before
+    if start is not None and write and (resume or not (out / "record.jsonl").exists()):
+        out.mkdir(parents=True, exist_ok=True)
+        dump_micro(start, kept)
+    return start
+
+
 def cmd_calibrate(args: argparse.Namespace, executor) -> int:
     from fjcal.calibrate import calibrate
     from fjcal.calibrate.lammps_lab import LammpsLab
 
     case = _load_case(args.case, args.resolution, args.seed)
     out = Path(args.out)
+    start = _warm_start(args.start, out, resume=args.resume, write=executor.is_root)
     lab = LammpsLab(case, out, executor=executor, resume=args.resume)
     result = calibrate(
         case, lab, out, method=args.method, tolerance=args.tolerance, resume=args.resume,
-        is_root=executor.is_root,
+        is_root=executor.is_root, start=start,
     )
     final_ucs = _final_ucs(lab, result)
     if executor.is_root:

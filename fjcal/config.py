@@ -497,6 +497,10 @@ class Loading(_Section):
     post_peak_drop: float = _param(
         0.2, "float", "fraction of peak stress lost before stopping", gt=0, lt=1
     )
+    triaxial_post_peak_drop: float = _param(
+        0.1, "float", "fraction of peak deviator stress lost before a triaxial stage stops",
+        gt=0, lt=1,
+    )
     max_strain: float = _param(0.05, "float", "axial strain limit without a peak", gt=0, lt=1)
     sample_every: int = _param(200, "int", "steps between samples", ge=1)
     triaxial_stages: int = _param(5, "int", "confined tests in the triaxial series", ge=2)
@@ -504,6 +508,13 @@ class Loading(_Section):
     servo_tolerance: float = _param(
         0.01, "float", "relative confining-stress tolerance", gt=0, lt=0.5
     )
+
+    def drop_for(self, test: str) -> float:
+        """The post-peak stop drop of ``test`` (triaxial stages may stop sooner: only their
+        peak enters the Hoek-Brown fit)."""
+        if test == "triaxial":
+            return self.triaxial_post_peak_drop
+        return self.post_peak_drop
 
     def _validate(self) -> None:
         if self.triaxial_stages < _PAPER_MIN_STAGES:

@@ -3,8 +3,10 @@
 fjcal runs SPMD: under ``mpiexec -n N`` (or Slurm's ``srun``) every rank executes the same
 calibration driver. When the driver needs a batch of independent tests (the UCS and tension
 tests of an iteration, or the stages of a triaxial series) it calls :meth:`Executor.map`:
-task ``k`` runs on rank ``k % N`` with its own serial LAMMPS (``comm=MPI.COMM_SELF``), and
-the results are all-gathered, so every rank holds the same results in the same order and
+every task runs on one rank with its own serial LAMMPS (``comm=MPI.COMM_SELF``): task ``k``
+on rank ``k % N``, or, when the caller gives estimated costs, the rank that
+:func:`schedule` (longest task first onto the least-loaded rank) picks on the root rank and
+broadcasts. The results are all-gathered, so every rank holds the same results in the same order and
 takes the same next decision. Each test is deterministic given its inputs, so the outcome is
 identical to a serial run; only the wall time changes. Only the root rank writes files.
 
@@ -15,10 +17,11 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, Protocol, TypeVar
 
-__all__ = ["Executor", "MPIExecutor", "SerialExecutor", "TaskError", "get_executor"]
+__all__ = ["Executor", "MPIExecutor", "SerialExecutor", "TaskError", "get_executor", "schedule"]
 
 log = logging.getLogger(__name__)
 
@@ -41,9 +44,29 @@ class Executor(Protocol):
     @property
     def is_root(self) -> bool: ...
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]: ...
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], costs: Sequence[float] | None = None,
+    ) -> list[R]: ...
 
     def barrier(self) -> None: ...
+
+
+def schedule(costs: Sequence[float], n_ranks: int) -> list[int]:
+    """The rank of every task: longest processing time first onto the least-loaded rank.
+
+    Ties go to the lower task index and the lower rank, so the plan is deterministic. With equal
+    costs this is round-robin. Greedy LPT is within 4/3 of the optimal makespan (Graham 1969).
+    """
+    if n_ranks < 1:
+        raise ValueError(f"n_ranks = {n_ranks}: must be >= 1")
+    order = sorted(range(len(costs)), key=lambda k: (-float(costs[k]), k))
+    load = [0.0] * n_ranks
+    owner = [0] * len(costs)
+    for k in order:
+        rank = min(range(n_ranks), key=lambda r: (load[r], r))
+        owner[k] = rank
+        load[rank] += max(float(costs[k]), 0.0)
+    return owner
 
 
 class SerialExecutor:
@@ -56,7 +79,9 @@ class SerialExecutor:
     def is_root(self) -> bool:
         return True
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], costs: Sequence[float] | None = None,
+    ) -> list[R]:
         return [fn(item) for item in items]
 
     def barrier(self) -> None:
@@ -64,7 +89,7 @@ class SerialExecutor:
 
 
 class MPIExecutor:
-    """Round-robin over the ranks of a communicator, results all-gathered in task order."""
+    """Tasks spread over the ranks of a communicator, results all-gathered in task order."""
 
     def __init__(self, comm: Any = None) -> None:
         from mpi4py import MPI
@@ -77,15 +102,26 @@ class MPIExecutor:
     def is_root(self) -> bool:
         return self.rank == 0
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], costs: Sequence[float] | None = None,
+    ) -> list[R]:
         items = list(items)
+        if costs is None:
+            owner = [k % self.size for k in range(len(items))]
+        else:
+            if len(costs) != len(items):
+                raise ValueError(f"{len(costs)} costs for {len(items)} tasks")
+            # costs may come from file checks: the root's plan is the one every rank follows
+            plan = schedule(costs, self.size) if self.is_root else None
+            owner = self.comm.bcast(plan, root=0)
         mine: dict[int, tuple[bool, Any]] = {}
-        for k in range(self.rank, len(items), self.size):
+        for k in (k for k in range(len(items)) if owner[k] == self.rank):
             try:
                 mine[k] = (True, fn(items[k]))
             except Exception as exc:  # reported on every rank below, never swallowed
                 log.exception("task %d failed on rank %d", k, self.rank)
                 mine[k] = (False, f"{type(exc).__name__}: {exc}")
+        self._wait_for_all()
         gathered: list[dict[int, tuple[bool, Any]]] = self.comm.allgather(mine)
         results: list[Any] = [None] * len(items)
         for rank, part in enumerate(gathered):
@@ -96,7 +132,16 @@ class MPIExecutor:
         return results
 
     def barrier(self) -> None:
-        self.comm.Barrier()
+        self._wait_for_all()
+
+    def _wait_for_all(self, poll: float = 0.05) -> None:
+        """Wait for every rank without spinning: MPICH's blocking collectives poll at full
+        speed, so a rank with no task left would burn a core that another rank, or another
+        job on a shared machine, could use. A non-blocking barrier tested every ``poll``
+        seconds costs nothing while waiting and at most ``poll`` seconds of latency."""
+        request = self.comm.Ibarrier()
+        while not request.Test():
+            time.sleep(poll)
 
 
 def launched_under_mpi(environ: Iterable[str] | None = None) -> bool:

@@ -54,6 +54,7 @@ loading:
   damping: 0.7                 # Cundall local damping: fjcal choice (paper gives none)
   platen_modulus_factor: 1.15  # wall E_c / material E_c: Sect. 3.2 ("~10 to 20 % higher")
   post_peak_drop: 0.2          # stop 20 % below peak: fjcal choice
+  triaxial_post_peak_drop: 0.2 # at this fast rate a 10 % stop risks a pre-peak dip taken for the peak
   max_strain: 0.05             # fail if no peak by 5 % axial strain: fjcal choice
   sample_every: 100            # steps between samples (~700 samples to the peak at this rate)
   triaxial_stages: 3           # QUICK: 3 confined tests, not the paper's n >= 5 (Table 1); coarser HB fit

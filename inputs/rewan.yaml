@@ -50,6 +50,8 @@ loading:
   damping: 0.7                 # Cundall local damping: fjcal choice (paper gives none)
   platen_modulus_factor: 1.15  # wall E_c / material E_c: Sect. 3.2 ("~10 to 20 % higher")
   post_peak_drop: 0.2          # stop 20 % below peak: fjcal choice
+  triaxial_post_peak_drop: 0.1 # confined stages stop 10 % below peak (only the peak enters the fit;
+                               # at sigma3 = 8 MPa the 10 -> 20 % drop took 17 % of the stage's steps)
   max_strain: 0.05             # fail if no peak by 5 % axial strain: fjcal choice
   sample_every: 200            # steps between time-series samples: fjcal choice
   triaxial_stages: 5           # n >= 5 confined tests: Table 1

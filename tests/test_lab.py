@@ -59,7 +59,7 @@ from fjcal.specimen import (
 lammps_test = pytest.mark.skipif(not has_plugin(),
                                  reason="FLATJOINT plugin not built (set FJCAL_PLUGIN)")
 
-FAST = Loading(step_strain=1.0e-6, sample_every=50)
+FAST = Loading(step_strain=1.0e-6, sample_every=50, triaxial_post_peak_drop=0.2)
 MICRO = Micro()  # Rewan Table 5 values
 
 
@@ -547,7 +547,7 @@ def test_triaxial_series_and_plots(packed: Specimen, ucs_base: UCSResult, tmp_pa
     from fjcal.parallel import SerialExecutor
 
     loading = Loading(step_strain=1e-6, sample_every=50, triaxial_stages=3,
-                      sigma3_max_ratio=0.2)
+                      sigma3_max_ratio=0.2, triaxial_post_peak_drop=0.2)
     r = run_triaxial(packed, MICRO.replace(kratio=1.5), loading, tmp_path / "tri",
                      ucs=ucs_base, executor=SerialExecutor())
     assert r.success, r.reason

@@ -444,3 +444,43 @@ def test_report_written_with_tables_plot_and_damage(runs, tmp_path):
     # rebuilt from the run directory's files alone
     again = rewrite_report(d)
     assert "Table 5" in again.read_text() and (d / "calibration-record.png").is_file()
+
+
+# ------------------------------------------------------------------------ warm start
+
+
+def test_warm_start_from_a_calibration_costs_fewer_evaluations(runs, tmp_path):
+    """Starting from a converged set, every first-pass pair starts at that set's R (within
+    tolerance: one evaluation each) and phi_b at its phi_b; a perturbed start still converges
+    to within tolerance of the stub's true macro-properties."""
+    cold, _, _ = runs["secant"]
+    rock = SyntheticRock()
+    warm = calibrate(make_case(), rock, tmp_path / "warm", method="secant", start=cold.micro)
+    assert warm.converged
+    assert warm.start == cold.micro
+    assert warm.iterations < cold.iterations
+    first = rock.calls[0][0]
+    assert first.coh / first.ten == pytest.approx(cold.micro.coh / cold.micro.ten, rel=1e-12)
+    assert first.ten == make_case().calibration.initial_ten  # ratio pair at the low sigma_b
+    assert first.fa == pytest.approx(cold.micro.fa, rel=1e-12)
+    entries = read_record(tmp_path / "warm" / "record.jsonl")
+    kr = next(e for e in entries if e["pair"] == "kratio")  # first iteration: the start's values
+    assert kr["micro"]["kratio"] == pytest.approx(cold.micro.kratio, rel=1e-12)
+    assert kr["micro"]["ten"] == pytest.approx(cold.micro.ten, rel=1e-12)
+    summary = json.loads((tmp_path / "warm" / "calibration.json").read_text())
+    assert summary["start"]["emod"] == cold.micro.emod
+
+    off = replace(cold.micro, emod=1.3 * cold.micro.emod, ten=0.8 * cold.micro.ten,
+                  coh=0.9 * cold.micro.coh, fa=cold.micro.fa - 6.0)
+    rock2 = SyntheticRock()
+    res = calibrate(make_case(), rock2, tmp_path / "off", method="bisect", start=off)
+    assert res.converged
+    assert all(abs(e) <= TOL for e in true_errors(rock2, res.micro).values())
+
+
+def test_without_start_the_first_iteration_is_the_papers(runs):
+    _, rock, _ = runs["bisect"]
+    first = rock.calls[0][0]
+    assert first.coh / first.ten == pytest.approx(T["ratio"], rel=1e-12)  # R = 1
+    assert first.fa == pytest.approx(T["phi"], rel=1e-12)
+    assert rock.calls[1][0].kratio == 1.0

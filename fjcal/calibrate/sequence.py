@@ -21,6 +21,12 @@ pass iteration 1 uses ``R = 1`` (``emod = E``, ``ten = sigma_t``, ``coh = sigma_
 the value calibrated in the previous pass, so a pair still within tolerance costs one
 evaluation. Before their own pair has run, micro-properties take their iteration-1 values;
 pairs (b) and (c) of the first pass run at sigma_b = ``initial_ten``, c_b = ratio * sigma_b.
+
+A warm start (``start``: micro-properties from an earlier calibration, typically a quick one at
+a lower resolution or a faster rate) replaces those iteration-1 values: every pair of the first
+pass then starts from the start's ratio R as later passes do (the c_b/sigma_b pair from the
+start's c_b/sigma_b, still at sigma_b = ``initial_ten``), and phi_b from the start's phi_b.
+The solvers and the sequence are otherwise unchanged.
 ``fric = tan(phi_j)`` and ``strength_cov`` are fixed.
 
 The final c_b adjustment aims sigma_c at ``T_c sqrt(1 + e_t)`` (``e_t``: the sigma_t error at
@@ -206,6 +212,8 @@ class CalibrationResult:
         Effective targets (E, nu, sigma_t, sigma_c, phi, ratio, phi_j).
     lab_calls
         ``Lab.run`` calls made by this process (0 for a fully replayed resume).
+    start
+        The warm-start micro-properties, or None (the paper's iteration-1 values).
     """
 
     micro: Micro
@@ -222,6 +230,7 @@ class CalibrationResult:
     seed: int
     targets: dict[str, float] = field(default_factory=dict)
     lab_calls: int = 0
+    start: Micro | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``calibration.json`` mapping."""
@@ -239,6 +248,7 @@ class CalibrationResult:
             "flag": self.flag,
             "message": self.message,
             "lab_calls": self.lab_calls,
+            "start": self.start.to_dict() if self.start is not None else None,
             "pairs": [
                 {
                     "pair": p.pair, "pass": p.pass_index, "stage": p.stage,
@@ -340,8 +350,10 @@ class _Calibrator:
         resume: bool,
         progress: Callable[[Progress], None] | None,
         is_root: bool,
+        start: Micro | None = None,
     ) -> None:
         self.case = case
+        self.start = start
         self.lab = lab
         self.out_dir = out_dir
         self.method = method
@@ -696,6 +708,7 @@ def calibrate(
     resume: bool = False,
     progress: Callable[[Progress], None] | None = None,
     is_root: bool = True,
+    start: Micro | None = None,
 ) -> CalibrationResult:
     """Calibrate the micro-properties of ``case`` to its targets with the paper's sequence.
 
@@ -716,6 +729,10 @@ def calibrate(
         Called with a :class:`Progress` after every evaluation.
     is_root
         Write files and log at INFO (False on non-root MPI ranks).
+    start
+        Warm start: the first pass starts every pair from these micro-properties (emod, kratio,
+        ten, coh, fa; its fric and strength_cov are not used) instead of the paper's
+        iteration-1 values.
 
     Returns
     -------
@@ -732,7 +749,7 @@ def calibrate(
     method, tol = _check_args(case, method, tolerance)
     out = Path(out_dir)
     cal = _Calibrator(case, lab, out, method=method, tolerance=tol, resume=resume,
-                      progress=progress, is_root=is_root)
+                      progress=progress, is_root=is_root, start=start)
     logger.log(
         logging.INFO if is_root else logging.DEBUG,
         "calibrating %s: method %s, tolerance %.2f%%, up to %d outer passes, %d iterations per "
@@ -750,7 +767,7 @@ def calibrate(
         micro=cal.micro, macro=macro, errors=errors, converged=converged, flag=flag,
         message=message, iterations=cal.evals, pairs=tuple(cal.pairs), wall_time=cal.wall,
         method=method, tolerance=tol, seed=case.seed, targets=dict(cal.targets),
-        lab_calls=cal.lab_calls,
+        lab_calls=cal.lab_calls, start=start,
     )
     if is_root:
         cal.record.write_summary(result.to_dict())
@@ -767,6 +784,13 @@ def _sequence(cal: _Calibrator) -> tuple[str, str, dict[str, float]]:
         "emod": t["E"], "kratio": 1.0, "ten": ten0, "coh": t["ratio"] * ten0,
         "fa": t["phi"], "ratio": t["ratio"],
     }
+    if cal.start is not None:
+        m0 = cal.start
+        state = {"emod": m0.emod, "kratio": m0.kratio, "ten": m0.ten, "coh": m0.coh,
+                 "fa": m0.fa, "ratio": m0.coh / m0.ten}
+        if cal.is_root:
+            logger.info("warm start: emod %.4g Pa, kn/ks %.4g, sigma_b %.4g Pa, c_b %.4g Pa, "
+                        "phi_b %.4g deg", m0.emod, m0.kratio, m0.ten, m0.coh, m0.fa)
 
     def micro(**kw: float) -> Micro:
         values = {k: state[k] for k in ("emod", "kratio", "ten", "coh", "fa")}
@@ -774,7 +798,7 @@ def _sequence(cal: _Calibrator) -> tuple[str, str, dict[str, float]]:
         return cal.base.replace(**values)
 
     fa_solver = make_solver(
-        cal.method, 1.0, tol=cal.tol, max_iterations=s.outer_iterations,
+        cal.method, state["fa"] / t["phi"], tol=cal.tol, max_iterations=s.outer_iterations,
         upper=89.9 / t["phi"],
     )
     full: _Evaluation | None = None
@@ -789,7 +813,7 @@ def _sequence(cal: _Calibrator) -> tuple[str, str, dict[str, float]]:
         k += 1
         x_fa = fa_solver.ask() if not fa_solver.done else fa_solver.result().root
         state["fa"] = x_fa * t["phi"]
-        first = k == 1
+        first = k == 1 and cal.start is None  # the paper's iteration-1 values
         soft = k < s.outer_iterations
 
         # (a) c_b/sigma_b <-> sigma_c/|sigma_t| at sigma_b = initial_ten

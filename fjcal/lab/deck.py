@@ -456,7 +456,7 @@ def deck_context(
         "vload": _num(vload),
         "vlimit": _num(p["vlimit_factor"] * vload),
         "vlimit_factor": _num(p["vlimit_factor"]),
-        "drop": _num(loading.post_peak_drop),
+        "drop": _num(loading.drop_for(test)),
         "max_strain": _num(loading.max_strain),
         "stress_floor": _num(floor),
         "ke_limit": _num(ke_limit),

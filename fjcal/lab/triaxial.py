@@ -77,8 +77,8 @@ def run_triaxial_stage(
 
     Servo all four walls to the confinement (platens to ``max(sigma3, seating_stress)``),
     zero the strains, then converge the platens at the quasi-static rate while the lateral
-    walls hold ``sigma3``, until the deviator stress has fallen ``loading.post_peak_drop``
-    below its peak. Deck parameters as :func:`fjcal.lab.deck.deck_context` (``seating_stress``,
+    walls hold ``sigma3``, until the deviator stress has fallen
+    ``loading.drop_for("triaxial")`` below its peak. Deck parameters as :func:`fjcal.lab.deck.deck_context` (``seating_stress``,
     ``wall_limit_fraction``, ...).
     """
     run = run_test("triaxial", specimen, micro, loading, out_dir, seed=seed, comm=comm,
@@ -232,7 +232,9 @@ def run_triaxial(
         stages = [run_triaxial_stage(spec, micro, loading, v, out / f"stage{k:02d}", seed=seed,
                                      comm=comm, **params) for k, v in items]
     else:
-        stages = list(executor.map(task, items))
+        # higher confinement, more strain to the peak: longest stages first (fjcal.parallel)
+        costs = [1.0 + 2.0 * v / sigma3_max if sigma3_max > 0 else 1.0 for _, v in items]
+        stages = list(executor.map(task, items, costs))
     return assemble_triaxial(stages, sigma_c=used_sigma_c, sigma3_max=sigma3_max, seed=seed,
                              micro=micro, loading=loading, run_dir=out.resolve(),
                              write=is_root(comm))
