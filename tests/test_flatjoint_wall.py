@@ -137,6 +137,28 @@ def test_servo_halves_the_stress_error_every_step(lmp: Any) -> None:
     assert wall(lmp, "w")[1] == pytest.approx(KN * (4e-5 + 6e-5 / 16), rel=1e-6)
 
 
+def test_stress_sum_takes_one_term_per_step(lmp: Any) -> None:
+    """Elements 7 and 8: the stress summed over MD steps and their count (run setups not
+    counted). In the error-halving servo above the force of step k is read at the position
+    after k - 1 moves: F_k = kn (4e-5 + 6e-5 / 2^(k-1)), so over 5 steps the sum of F_k / L is
+    5e10 (5 * 4e-5 + 6e-5 * 1.9375) = 1.58125e7 Pa; two runs add up, the window mean is the
+    difference quotient."""
+    discs(lmp, (0.0, 0.0))
+    lmp.commands_string(f"fix w all flatjoint/wall yhi 0.0009 {KN!r} length 0.02 "
+                        f"servo 2.0e6 100.0\nrun 0")
+    read = lambda: [lmp.extract_fix("w", STYLE_GLOBAL, TYPE_VECTOR, k) for k in (6, 7)]  # noqa: E731
+    assert read() == [0.0, 0.0]
+    lmp.command("run 2")
+    s2, n2 = read()
+    lmp.command("run 3")
+    s5, n5 = read()
+    assert (n2, n5) == (2.0, 5.0)
+    assert s5 == pytest.approx(KN / 0.02 * (5 * 4e-5 + 6e-5 * 1.9375), rel=1e-9)
+    # steps 3..5: positions after 2, 3, 4 moves
+    window = KN / 0.02 * (3 * 4e-5 + 6e-5 * (1 / 4 + 1 / 8 + 1 / 16)) / 3
+    assert (s5 - s2) / (n5 - n2) == pytest.approx(window, rel=1e-9)
+
+
 def test_servo_speed_limit_and_closing_without_contact(lmp: Any) -> None:
     """vlimit = 1 m/s: the wall 0.1 mm off the disc (no contact) closes at 1 m/s, 1e-6 m per
     step; a wall with too much stress backs off at 1 m/s, not at 0.5 (F - target L)/(kn dt)."""

@@ -292,6 +292,16 @@ def test_measure_tension_and_stage() -> None:
     assert stage["sigma1"] == 32e6 and stage["deviator"] == 30e6
     assert stage["servo_max_deviation"] == 0.004 and stage["servo_max_deviation_end"] == 0.03
     assert stage["servo_mean_deviation"] == pytest.approx((0.001 + 0.004 + 0.002) / 3)
+    assert stage["servo_within_tolerance"] == 1.0  # all of 0.001, 0.004, 0.002 <= 1 %
+    assert math.isnan(stage["servo_max_deviation_mean"])  # no interval-mean column
+    stage = measure_triaxial_stage({
+        "deviator_stress": q, "axial_stress": q + 2e6, "lateral_stress": np.full(4, 2.01e6),
+        "axial_strain": np.arange(4) * 1e-3,
+        "servo_deviation": np.array([0.001, 0.04, 0.002, 0.03]),
+        "servo_deviation_mean": np.array([0.5, 0.008, 0.003, 0.2]),
+        "cracks_tensile": np.zeros(4), "cracks_shear": np.zeros(4)}, tolerance=0.01)
+    assert stage["servo_within_tolerance"] == pytest.approx(2 / 3)
+    assert stage["servo_max_deviation_mean"] == 0.008  # sample 0 (no interval) and post-peak out
 
 
 def test_fit_triaxial_recovers_hoek_brown() -> None:
@@ -479,6 +489,9 @@ def test_servo_holds_confining_stress(packed: Specimen, tmp_path: Path) -> None:
         s["servo_deviation"],
         np.maximum(np.abs(s["left_stress"] - sigma3), np.abs(s["right_stress"] - sigma3)) / sigma3,
         rtol=1e-6, atol=1e-9)
+    # the wall stresses averaged between samples hold it as well
+    assert np.all(s["servo_deviation_mean"][1:] <= loading.servo_tolerance)
+    assert np.all(s["servo_deviation_mean"][1:] > 0.0)
 
 
 @pytest.mark.lammps

@@ -484,3 +484,26 @@ def test_without_start_the_first_iteration_is_the_papers(runs):
     assert first.coh / first.ten == pytest.approx(T["ratio"], rel=1e-12)  # R = 1
     assert first.fa == pytest.approx(T["phi"], rel=1e-12)
     assert rock.calls[1][0].kratio == 1.0
+
+
+def test_cli_keeps_the_warm_start_for_resume(tmp_path):
+    """``--start`` is copied to RUN/start.yaml; ``--resume`` without it continues from the same
+    start, a different one is refused by name, and an existing run is not overwritten."""
+    from fjcal.cli import _warm_start
+    from fjcal.config import CaseError, dump_micro
+
+    m = Micro().replace(emod=12.5e9, fa=40.0)
+    src = dump_micro(m, tmp_path / "quick.yaml")
+    run = tmp_path / "run"
+    assert _warm_start(src, run, resume=False, write=True) == m
+    assert load_micro(run / "start.yaml") == m
+    assert _warm_start(None, run, resume=True, write=True) == m
+    assert _warm_start(src, run, resume=True, write=True) == m
+    other = dump_micro(m.replace(fa=41.0), tmp_path / "other.yaml")
+    with pytest.raises(CaseError, match="--start .*differs from the warm start"):
+        _warm_start(other, run, resume=True, write=True)
+    (run / "record.jsonl").write_text("")  # an existing run without --resume: left alone
+    assert _warm_start(other, run, resume=False, write=True).fa == 41.0
+    assert load_micro(run / "start.yaml") == m
+    assert _warm_start(None, tmp_path / "cold", resume=False, write=True) is None
+    assert not (tmp_path / "cold").exists()

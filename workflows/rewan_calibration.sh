@@ -7,6 +7,10 @@
 # Serial by default; with NP=2 (or more) the UCS and tension tests of an iteration and the
 # triaxial stages run side by side on separate MPI ranks (same results as serial):
 #   NP=2 bash workflows/rewan_calibration.sh runs/rewan --method brent
+# WARM=1 first runs the quick preset (inputs/rewan-quick.yaml: R = 10, a faster rate, a few
+# minutes) into RUN_DIR-quick and starts the paper-scale calibration from its micro-properties
+# (--start): the same sequence, far fewer paper-scale evaluations.
+#   WARM=1 NP=2 bash workflows/rewan_calibration.sh runs/rewan --method secant
 # Kill it at any point and run the same command with --resume to continue.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,7 +18,19 @@ run=${1:-runs/rewan}
 shift || true
 [ -x .venv/bin/fjcal ] || { python3 -m venv .venv && .venv/bin/pip install -q .; }
 np=${NP:-1}
-if [ "$np" -gt 1 ]; then
-  exec .venv/bin/mpiexec -n "$np" .venv/bin/fjcal calibrate inputs/rewan.yaml --out "$run" "$@"
+launch=()
+[ "$np" -gt 1 ] && launch=(.venv/bin/mpiexec -n "$np")
+extra=("$@")
+if [ "${WARM:-0}" = 1 ]; then
+  quick="$run-quick"
+  if [ ! -f "$quick/micro.yaml" ]; then
+    resume=()
+    [ -f "$quick/record.jsonl" ] && resume=(--resume)
+    "${launch[@]}" .venv/bin/fjcal calibrate inputs/rewan-quick.yaml --out "$quick" "${resume[@]}"
+  fi
+  case " ${extra[*]} " in
+    *" --resume "*) ;;  # the start is kept in RUN/start.yaml
+    *) extra+=(--start "$quick/micro.yaml") ;;
+  esac
 fi
-exec .venv/bin/fjcal calibrate inputs/rewan.yaml --out "$run" "$@"
+exec "${launch[@]}" .venv/bin/fjcal calibrate inputs/rewan.yaml --out "$run" "${extra[@]}"

@@ -203,6 +203,12 @@ class TriaxialStageResult(TestResult):
     servo_mean_deviation
         Mean of that deviation over the samples from the start of loading to the peak (the
         maximum is set by short stress bursts when a few discs touch a wall).
+    servo_max_deviation_mean
+        Largest deviation, to the peak, of the wall stresses averaged over every interval
+        between samples (``loading.sample_every`` steps): what the specimen feels on the
+        loading time scale, without the single-step bursts of cracking events.
+    servo_within_tolerance
+        Share of the samples to the peak with a deviation within ``loading.servo_tolerance``.
     cracks_tensile, cracks_shear
         Element failures from the start of loading to the peak.
     """
@@ -216,6 +222,8 @@ class TriaxialStageResult(TestResult):
     servo_max_deviation: float = NAN
     servo_max_deviation_end: float = NAN
     servo_mean_deviation: float = NAN
+    servo_max_deviation_mean: float = NAN
+    servo_within_tolerance: float = NAN
     cracks_tensile: int = 0
     cracks_shear: int = 0
 
@@ -239,8 +247,11 @@ class TriaxialResult(TestResult):
         over ``0..sigma3_max`` (Hoek, Carranza-Torres & Corkum 2002): the calibration's phi.
     phi_mc, c_mc, mc_r2
         Linear Mohr-Coulomb fit of the same points (deg, Pa, r^2).
-    servo_max_deviation
-        Largest pre-peak servo deviation over the confined stages (sigma3 > 0).
+    servo_max_deviation, servo_max_deviation_mean
+        Largest pre-peak servo deviation over the confined stages (sigma3 > 0), per sample and
+        of the interval means (see :class:`TriaxialStageResult`).
+    servo_within_tolerance
+        The smallest share of pre-peak samples within the servo tolerance over those stages.
     stages
         The stage results.
     """
@@ -259,6 +270,8 @@ class TriaxialResult(TestResult):
     c_mc: float = NAN
     mc_r2: float = NAN
     servo_max_deviation: float = NAN
+    servo_max_deviation_mean: float = NAN
+    servo_within_tolerance: float = NAN
     stages: tuple[TriaxialStageResult, ...] = field(default=())
 
 

@@ -38,18 +38,24 @@ class _Mapper(Protocol):
 
 
 def measure_triaxial_stage(series: Mapping[str, NDArray[np.float64]],
-                           ipk: int | None = None) -> dict[str, Any]:
+                           ipk: int | None = None, tolerance: float = 0.01) -> dict[str, Any]:
     """Peak values and servo deviation of one confined test (pure).
 
     Uses the columns ``axial_stress`` (sigma1), ``lateral_stress`` (mean lateral wall stress),
     ``deviator_stress``, ``axial_strain``, ``servo_deviation``, ``cracks_tensile``,
-    ``cracks_shear``; ``ipk`` is the sample of the deviator peak (default: its maximum).
+    ``cracks_shear`` and, when present, ``servo_deviation_mean`` (the deviation of the wall
+    stresses averaged between samples); ``ipk`` is the sample of the deviator peak (default:
+    its maximum); ``tolerance`` is the servo tolerance for the share of samples within it.
     """
     q = np.asarray(series["deviator_stress"], dtype=float)
     if ipk is None:
         ipk = int(np.argmax(q))
     dev = np.asarray(series["servo_deviation"], dtype=float)
+    mean_dev = np.asarray(series.get("servo_deviation_mean", np.full_like(dev, np.nan)),
+                          dtype=float)[1: ipk + 1]  # sample 0 has no interval behind it
     return {
+        "servo_max_deviation_mean": float(np.max(mean_dev)) if mean_dev.size else math.nan,
+        "servo_within_tolerance": float(np.mean(dev[: ipk + 1] <= tolerance)),
         "sigma1": float(series["axial_stress"][ipk]),
         "sigma3_measured": float(series["lateral_stress"][ipk]),
         "deviator": float(q[ipk]),
@@ -87,13 +93,16 @@ def run_triaxial_stage(
     if result.success:
         try:
             ipk = peak_index(run, np.asarray(run.series["deviator_stress"]))
-            result = replace(result, **measure_triaxial_stage(run.series, ipk))
+            result = replace(result, **measure_triaxial_stage(run.series, ipk,
+                                                              loading.servo_tolerance))
         except (KeyError, IndexError, ValueError) as exc:
             result = replace(result, success=False, reason=f"measurement: {exc}")
     log.info(
-        "triaxial stage sigma3 = %.4g Pa %s: sigma1 = %.4g Pa, servo deviation %.3g (%.1f s)",
+        "triaxial stage sigma3 = %.4g Pa %s: sigma1 = %.4g Pa, servo deviation max %.3g, "
+        "max of interval means %.3g, %.1f %% of samples within tolerance (%.1f s)",
         sigma3, "ok" if result.success else f"FAILED ({result.reason})", result.sigma1,
-        result.servo_max_deviation, result.wall_time,
+        result.servo_max_deviation, result.servo_max_deviation_mean,
+        100 * result.servo_within_tolerance, result.wall_time,
     )
     return finish(result, comm)
 
@@ -270,8 +279,15 @@ def assemble_triaxial(
         status="peak", **base,
     )
     failed = [f"sigma3 = {st.sigma3:.4g} Pa: {st.reason}" for st in stages if not st.success]
-    confined = [st.servo_max_deviation for st in stages if st.success and st.sigma3 > 0.0]
-    result = replace(result, servo_max_deviation=max(confined) if confined else math.nan)
+    confined = [st for st in stages if st.success and st.sigma3 > 0.0]
+    result = replace(
+        result,
+        servo_max_deviation=max((st.servo_max_deviation for st in confined), default=math.nan),
+        servo_max_deviation_mean=max((st.servo_max_deviation_mean for st in confined),
+                                     default=math.nan),
+        servo_within_tolerance=min((st.servo_within_tolerance for st in confined),
+                                   default=math.nan),
+    )
     if failed:
         result = replace(result, success=False, status="stage_failed",
                          reason=f"{len(failed)} of {len(stages)} stages failed: "

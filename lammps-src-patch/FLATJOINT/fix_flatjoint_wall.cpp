@@ -33,14 +33,14 @@
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
-static constexpr int NVECTOR = 6;
+static constexpr int NVECTOR = 8;
 
 /* ---------------------------------------------------------------------- */
 
 FixFlatjointWall::FixFlatjointWall(LAMMPS *_lmp, int narg, char **arg) :
     Fix(_lmp, narg, arg), axis(0), outward(1), kn(0.0), position0(0.0), disp(0.0),
     mode(HOLD), vmove(0.0), ramp_steps(0), move_step0(0), target(0.0), vlimit(0.0), gain(0.5),
-    length(1.0), length_fix{nullptr, nullptr}, ncontact(0.0), force(0.0), lcurrent(1.0),
+    length(1.0), length_fix{nullptr, nullptr}, ncontact(0.0), force(0.0), lcurrent(1.0), stress_sum(0.0), nsum(0.0),
     velocity(0.0)
 {
   if (narg < 6) utils::missing_cmd_args(FLERR, "fix flatjoint/wall", error);
@@ -174,9 +174,9 @@ double FixFlatjointWall::current_length() const
 
 /* ---------------------------------------------------------------------- */
 
-void FixFlatjointWall::setup(int vflag)
+void FixFlatjointWall::setup(int /*vflag*/)
 {
-  post_force(vflag);
+  wall_forces();  // forces only: the stress sum takes one term per MD step
 }
 
 /* ----------------------------------------------------------------------
@@ -217,6 +217,10 @@ void FixFlatjointWall::wall_forces()
 void FixFlatjointWall::post_force(int /*vflag*/)
 {
   wall_forces();
+  // running sum of the stress, one term per step: the mean over any window of steps is the
+  // difference of two reads divided by the difference of the step counts
+  stress_sum += force / lcurrent;
+  nsum += 1.0;
 }
 
 /* ----------------------------------------------------------------------
@@ -246,7 +250,8 @@ void FixFlatjointWall::end_of_step()
 
 /* ----------------------------------------------------------------------
    1 contacts, 2 normal force on the discs, 3 stress = force / length,
-   4 face position, 5 outward displacement since definition, 6 outward speed
+   4 face position, 5 outward displacement since definition, 6 outward speed,
+   7 sum of the stress over the steps since definition, 8 number of those steps
 ------------------------------------------------------------------------- */
 
 double FixFlatjointWall::compute_vector(int n)
@@ -264,6 +269,10 @@ double FixFlatjointWall::compute_vector(int n)
       return disp;
     case 5:
       return velocity;
+    case 6:
+      return stress_sum;
+    case 7:
+      return nsum;
     default:
       return 0.0;
   }

@@ -62,6 +62,8 @@ class FixFlatjointWall : public Fix {
   double ncontact;   // discs touching the wall (all ranks), this step
   double force;      // normal force of the wall on the discs (all ranks), this step
   double lcurrent;   // wall length this step
+  double stress_sum; // sum over the steps since definition of force / length
+  double nsum;       // steps in stress_sum
   double velocity;   // outward speed of the last update
 
   int parse_keyword(int, char **, const char *);
