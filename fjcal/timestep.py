@@ -19,7 +19,10 @@ contact adds its normal stiffness to ``k_tr`` only.
 
 Functions return :class:`BodyStiffness` (per-body sums, addable) or :class:`TimestepLimits`
 (per-body limits); :func:`critical_timestep` and :func:`linear_critical_timestep` are the
-one-call versions. Running at 0.1-0.3 x t_crit is usual; rotation usually controls t_crit.
+one-call versions; rotation usually controls t_crit. The lab tests run at
+``loading.timestep_factor`` x t_crit, 0.5 by default: on the Rewan R = 20 specimen unloaded
+undamped runs stay stable up to 1.0, and UCS results agree within scatter for factors 0.19-0.76
+(strength biased low from 0.8).
 """
 
 from __future__ import annotations
