@@ -574,3 +574,27 @@ def test_triaxial_series_and_plots(packed: Specimen, ucs_base: UCSResult, tmp_pa
     names = {f.name for f in files}
     assert {"triaxial.png", "stress_strain.png", "damage.png", "specimen.png"} <= names
     assert all(f.stat().st_size > 5000 for f in files)
+
+
+@pytest.mark.lammps
+@lammps_test
+def test_macro_properties_do_not_depend_on_the_width(packed: Specimen, ucs_base: UCSResult,
+                                                     tmp_path: Path) -> None:
+    """At a fixed resolution R = W / D_avg the model has no length scale of its own (stiffness
+    and strength per unit area, rate as strain per step): the specimen of twice the width, from
+    the same seed, is the same specimen scaled by 2 (exact in binary floating point), so E, nu
+    and sigma_c agree to round-off amplified by the failure process (measured at R = 10,
+    1e-7: 1e-13 to 4e-5), and porosity, joints and bcn exactly. Differences between seeds
+    are the specimen scatter (bench/size_study.py)."""
+    from fjcal.specimen import pack
+
+    big = pack(Packing(width=0.04, height=0.08, resolution=10), tmp_path / "pack", seed=3)
+    a = json.loads((Path(packed.directory) / "specimen.json").read_text())
+    b = json.loads((Path(big.directory) / "specimen.json").read_text())
+    for key in ("n_particles", "n_joints", "bcn", "porosity", "gap_ratio_used"):
+        assert a[key] == pytest.approx(b[key], rel=1e-12, abs=0), key
+    r = run_ucs(big, MICRO.replace(kratio=1.5), FAST, tmp_path / "ucs")
+    assert r.success and ucs_base.success
+    for key in ("E", "nu", "sigma_c"):
+        assert getattr(r, key) == pytest.approx(getattr(ucs_base, key), rel=1e-3), key
+    assert r.dt == pytest.approx(2.0 * ucs_base.dt, rel=1e-12)  # t_crit scales with the size
