@@ -259,6 +259,15 @@ def _damage(summary: Mapping[str, Any], ucs_result: Any, figure: str | None = No
     return [*lines, ""]
 
 
+def _start_line(start: Any) -> str:
+    """The warm start of a calibration, or the paper's iteration-1 values."""
+    if not isinstance(start, dict):
+        return "- Start: the paper's iteration-1 values (R = 1, kn/ks = 1)"
+    return (f"- Warm start (`--start`): E_c {_num(start.get('emod')) / 1e9:.3g} GPa, kn/ks "
+            f"{_num(start.get('kratio')):.3g}, sigma_b {_num(start.get('ten')) / 1e6:.3g} MPa, "
+            f"c_b {_num(start.get('coh')) / 1e6:.3g} MPa, phi_b {_num(start.get('fa')):.3g} deg")
+
+
 def write_report(
     result: Any,
     record_path: str | Path,
@@ -309,6 +318,7 @@ def write_report(
         f"- Lab evaluations: {summary.get('iterations', len(entries))}, total wall time "
         f"{wall / 3600:.2f} h ({wall:.0f} s)" if math.isfinite(wall) else
         f"- Lab evaluations: {summary.get('iterations', len(entries))}",
+        _start_line(summary.get("start")),
         "",
         "## Calibrated macro-properties (Table 4)",
         "",

@@ -469,6 +469,8 @@ def test_warm_start_from_a_calibration_costs_fewer_evaluations(runs, tmp_path):
     assert kr["micro"]["ten"] == pytest.approx(cold.micro.ten, rel=1e-12)
     summary = json.loads((tmp_path / "warm" / "calibration.json").read_text())
     assert summary["start"]["emod"] == cold.micro.emod
+    text = write_report(warm, tmp_path / "warm" / "record.jsonl", tmp_path / "warm").read_text()
+    assert f"Warm start (`--start`): E_c {cold.micro.emod / 1e9:.3g} GPa" in text
 
     off = replace(cold.micro, emod=1.3 * cold.micro.emod, ten=0.8 * cold.micro.ten,
                   coh=0.9 * cold.micro.coh, fa=cold.micro.fa - 6.0)
