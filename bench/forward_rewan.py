@@ -64,6 +64,11 @@ def main() -> None:
     parser.add_argument("--resolution", type=int, default=20)
     parser.add_argument("--rate-check", action="store_true", help="also run at half the rate")
     parser.add_argument("--no-triaxial", action="store_true")
+    parser.add_argument(
+        "--sigma-c", type=float, default=TABLE4["sigma_c"],
+        help="sigma_c (Pa) that sets sigma3_max = sigma3_max_ratio * sigma_c (default: Table 4's; "
+        "give the specimen's own UCS to keep sigma3 <= 0.25 of it as Table 1 does)",
+    )
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
 
@@ -84,7 +89,7 @@ def main() -> None:
     info = json.loads((spec_dir / "specimen.json").read_text())
 
     rate = case.loading.step_strain
-    stages = triaxial_sigma3(TABLE4["sigma_c"], case.loading)
+    stages = triaxial_sigma3(args.sigma_c, case.loading)
     tasks = [("ucs", str(spec_dir), str(out / "ucs"), rate, 0.0),
              ("tension", str(spec_dir), str(out / "tension"), rate, 0.0)]
     if not args.no_triaxial:
@@ -111,7 +116,7 @@ def main() -> None:
              "ratio": ucs.sigma_c / ten.sigma_t if ten.sigma_t else float("nan")}
     if not args.no_triaxial:
         n = len(stages)
-        tri = assemble_triaxial(list(results[2:2 + n]), sigma_c=TABLE4["sigma_c"],
+        tri = assemble_triaxial(list(results[2:2 + n]), sigma_c=args.sigma_c,
                                 sigma3_max=stages[-1], seed=case.seed, micro=case.micro,
                                 loading=case.loading, run_dir=out / "triaxial", write=True)
         macro["phi"] = tri.phi
