@@ -33,6 +33,7 @@ import pytest
 from fjcal.calibrate import (
     INNER_ORDER,
     METHODS,
+    PAIRS,
     CalibrationResult,
     RecordError,
     calibrate,
@@ -509,3 +510,31 @@ def test_cli_keeps_the_warm_start_for_resume(tmp_path):
     assert load_micro(run / "start.yaml") == m
     assert _warm_start(None, tmp_path / "cold", resume=False, write=True) is None
     assert not (tmp_path / "cold").exists()
+
+
+def test_every_pair_searches_in_its_known_direction(runs):
+    """Every macro-property of Table 2 rises with its micro-property: the sequence gives the
+    solvers that direction instead of letting them learn it (no "learned"/"revised" notes)."""
+    assert {spec.direction for spec in PAIRS.values()} == {1}
+    for result, _, _ in runs.values():
+        for p in result.pairs:
+            assert not any("learned" in n or "revised" in n for n in p.result.notes), p
+
+
+def test_a_noisy_flat_response_does_not_turn_the_search_around():
+    """The cold Rewan run at R = 20: phi_b 54.7 -> phi +6.20 %, phi_b 51.5 -> phi +6.52 % (weak
+    response, noise larger than the change). Learning the direction from these two points says
+    "decreasing" and steps phi_b up; with the known direction the search goes down."""
+    from fjcal.calibrate.solvers import make_solver
+
+    for method in METHODS:
+        learned = make_solver(method, 1.0, tol=TOL, upper=89.9 / 54.7)
+        known = make_solver(method, 1.0, tol=TOL, upper=89.9 / 54.7, direction=1)
+        for s in (learned, known):
+            assert s.ask() == 1.0
+            s.tell(1.0, 0.0620)
+            x2 = s.ask()
+            assert x2 < 1.0
+            s.tell(x2, 0.0652)
+        assert learned.ask() > 1.0, method  # the old behaviour this guards against
+        assert known.ask() < x2, method

@@ -119,6 +119,11 @@ class PairSpec:
     macro_name: str
     tests: tuple[str, ...]
     label: str
+    direction: int = 1
+    """+1: the macro-property rises with the micro-property (every pair of Table 2 does). The
+    solvers take it as known instead of learning it from the data: near the target, two noisy
+    evaluations can suggest the opposite slope (phi responds weakly to phi_b) and send the
+    search the wrong way."""
 
 
 _SHOW = {
@@ -564,7 +569,7 @@ class _Calibrator:
         solver = make_solver(
             self.method, x1, tol=tol or self.tol,
             max_iterations=max_iterations or self.settings.max_iterations,
-            lower=x1 / PAIR_RANGE, upper=hi,
+            lower=x1 / PAIR_RANGE, upper=hi, direction=spec.direction,
         )
         micros: dict[float, Micro] = {}
         notes_seen = 0
@@ -799,7 +804,7 @@ def _sequence(cal: _Calibrator) -> tuple[str, str, dict[str, float]]:
 
     fa_solver = make_solver(
         cal.method, state["fa"] / t["phi"], tol=cal.tol, max_iterations=s.outer_iterations,
-        upper=89.9 / t["phi"],
+        upper=89.9 / t["phi"], direction=PAIRS["fa"].direction,
     )
     full: _Evaluation | None = None
     k = 0
