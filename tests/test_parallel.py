@@ -87,8 +87,10 @@ t0, w0 = time.process_time(), time.perf_counter()
 # rank 0 gets the 1.5 s task, rank 1 the instant one and then waits for rank 0
 out = ex.map(lambda x: (time.sleep(1.5) if x == 0 else None, x * x)[1], [0, 1, 2],
              costs=[5.0, 1.0, 1.0])
-print(json.dumps({"rank": ex.rank, "out": out, "cpu": time.process_time() - t0,
-                  "wall": time.perf_counter() - w0, "plan": schedule([5.0, 1.0, 1.0], 2)}))
+# one file per rank: the ranks' stdout lines may interleave
+with open(f"{sys.argv[1]}/rank{ex.rank}.json", "w") as f:
+    json.dump({"rank": ex.rank, "out": out, "cpu": time.process_time() - t0,
+               "wall": time.perf_counter() - w0, "plan": schedule([5.0, 1.0, 1.0], 2)}, f)
 """
 
 
@@ -103,10 +105,10 @@ def test_mpi_ranks_wait_without_spinning(tmp_path):
     script.write_text(_WAIT_SCRIPT)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     run = subprocess.run([str(Path(sys.prefix) / "bin" / "mpiexec"), "-n", "2", sys.executable,
-                          str(script)], capture_output=True, text=True, timeout=120, env=env)
+                          str(script), str(tmp_path)], capture_output=True, text=True,
+                         timeout=120, env=env)
     assert run.returncode == 0, run.stderr
-    lines = [json.loads(line) for line in run.stdout.splitlines() if line.startswith("{")]
-    assert len(lines) == 2
+    lines = [json.loads((tmp_path / f"rank{r}.json").read_text()) for r in (0, 1)]
     for line in lines:
         assert line["out"] == [0, 1, 4]
         assert line["plan"] == [0, 1, 1]
