@@ -229,6 +229,8 @@ _BAD: list[tuple[str, dict[str, Any], str, str]] = [
     ("sample-every", {"loading": {"sample_every": 0}}, "loading.sample_every", "0"),
     ("stages", {"loading": {"triaxial_stages": 1}}, "loading.triaxial_stages", "1"),
     ("step-strain", {"loading": {"step_strain": 0.0}}, "loading.step_strain", "0.0"),
+    ("tri-drop", {"loading": {"triaxial_post_peak_drop": 1.0}}, "loading.triaxial_post_peak_drop",
+     "1.0"),
     ("method", {"calibration": {"method": "newton"}}, "calibration.method", "'newton'"),
     ("tolerance", {"calibration": {"tolerance": 0.5}}, "calibration.tolerance", "0.5"),
     ("max-iter", {"calibration": {"max_iterations": 2}}, "calibration.max_iterations", "2"),
