@@ -93,21 +93,19 @@ def _run(task: _Task) -> Any:
     return task()
 
 
-def _cost(task: _Task, sigma_c: float) -> float:
-    """Relative run time of ``task`` for the MPI schedule (a UCS test = 1).
+def _cost(task: _Task, sigma3_max: float) -> float:
+    """Relative run time of ``task`` for the MPI schedule (a UCS test = 1): a finished test is
+    only read back; tension stops at a tenth of the UCS peak stress; stages as
+    :func:`fjcal.lab.triaxial.stage_cost`."""
+    from fjcal.lab.triaxial import stage_cost
 
-    A rough model; only the order it gives matters much. A finished test is only read back.
-    Tension stops at a tenth of the UCS peak stress; a confined stage needs more strain to its
-    peak the higher its confinement (at R = 20, sigma3 = 8 MPa took 5.3 M steps, a UCS test of
-    the same specimen 0.6 M).
-    """
     if (task.out_dir / "result.json").is_file():
         return 0.01
     if task.kind == "ucs":
         return 1.0
     if task.kind == "tension":
         return 0.5
-    return 1.0 + 8.0 * task.sigma3 / sigma_c
+    return stage_cost(task.sigma3, sigma3_max)
 
 
 class LammpsLab:
@@ -203,7 +201,7 @@ class LammpsLab:
                                              out_dir=tri_dir / f"stage{k:02d}", **common)))
         key = evaluation_key(values, tests, seed)
         log.debug("evaluation %s: %d tasks on %d rank(s)", key, len(tasks), self.executor.size)
-        costs = [_cost(task, self.case.targets.effective()["sigma_c"]) for _, task in tasks]
+        costs = [_cost(task, stages[-1] if stages else 0.0) for _, task in tasks]
         done = self.executor.map(_run, [task for _, task in tasks], costs)
         by_name = dict(zip((name for name, _ in tasks), done))
         out: dict[str, Any] = {t: by_name[t] for t in ("ucs", "tension") if t in by_name}

@@ -26,7 +26,7 @@ from fjcal.lab.results import TriaxialResult, TriaxialStageResult, UCSResult, wr
 from fjcal.specimen import Specimen
 
 __all__ = ["fit_triaxial", "measure_triaxial_stage", "run_triaxial", "run_triaxial_stage",
-           "triaxial_sigma3"]
+           "stage_cost", "triaxial_sigma3"]
 
 log = logging.getLogger(__name__)
 
@@ -105,6 +105,16 @@ def run_triaxial_stage(
         100 * result.servo_within_tolerance, result.wall_time,
     )
     return finish(result, comm)
+
+
+def stage_cost(sigma3: float, sigma3_max: float) -> float:
+    """Relative run time of a confined stage for the MPI schedule (a UCS test = 1).
+
+    A rough linear model; only the order it gives matters much: the higher the confinement,
+    the more strain to the peak (at R = 20, sigma3 = 8 MPa took 5.3 M steps, a UCS test of the
+    same specimen 0.6 M); a stage at sigma3_max = 0.25 sigma_c counts 3.
+    """
+    return 1.0 + 2.0 * sigma3 / sigma3_max if sigma3_max > 0.0 else 1.0
 
 
 def triaxial_sigma3(sigma_c: float, loading: Loading) -> tuple[float, ...]:
@@ -241,8 +251,7 @@ def run_triaxial(
         stages = [run_triaxial_stage(spec, micro, loading, v, out / f"stage{k:02d}", seed=seed,
                                      comm=comm, **params) for k, v in items]
     else:
-        # higher confinement, more strain to the peak: longest stages first (fjcal.parallel)
-        costs = [1.0 + 2.0 * v / sigma3_max if sigma3_max > 0 else 1.0 for _, v in items]
+        costs = [stage_cost(v, sigma3_max) for _, v in items]  # longest first (fjcal.parallel)
         stages = list(executor.map(task, items, costs))
     return assemble_triaxial(stages, sigma_c=used_sigma_c, sigma3_max=sigma3_max, seed=seed,
                              micro=micro, loading=loading, run_dir=out.resolve(),
