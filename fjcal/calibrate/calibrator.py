@@ -5,8 +5,8 @@ current micro-properties, the pairs searched so far) and does:
 
 * :meth:`Calibrator.commit`: one evaluation's :class:`~fjcal.calibrate.results.Step` becomes its
   ``record.jsonl`` line (unless replayed), the provisional ``calibration.json`` (the same
-  :meth:`~fjcal.calibrate.results.CalibrationResult.to_dict` as the final one), the
-  :class:`~fjcal.calibrate.results.Progress` callback and the log line;
+  :meth:`~fjcal.calibrate.results.CalibrationResult.to_dict` as the final one, showing that
+  evaluation), the :class:`~fjcal.calibrate.results.Progress` callback and the log line;
 * :meth:`Calibrator.run_pair`: one pair's root search (:mod:`fjcal.calibrate.pairs`) with the
   run's method, from a given ``R``, returning the state with the pair's result. A pair that
   cannot converge raises :class:`SequenceStop` with its diagnosis, or in a soft pass is kept at
@@ -23,16 +23,19 @@ import logging
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-from fjcal.calibrate.evaluations import Evaluation, Evaluator, Lab
+from fjcal.calibrate.evaluations import TESTS, Evaluation, Evaluator, Lab
 from fjcal.calibrate.pairs import INNER, PAIR_RANGE, PairSpec, State, diagnose
 from fjcal.calibrate.record import CalibrationRecord
 from fjcal.calibrate.results import (
+    ERROR_KEYS,
     CalibrationResult,
     PairResult,
     Progress,
     Stage,
     Step,
+    noise_note,
     relative_errors,
 )
 from fjcal.calibrate.rules import RULES
@@ -94,6 +97,7 @@ class Calibrator:
         progress: Callable[[Progress], None] | None,
         is_root: bool,
         start: Micro | None = None,
+        level: tuple[int, int] = (1, 1),
     ) -> None:
         self.case = case
         self.start = start
@@ -104,23 +108,52 @@ class Calibrator:
         self.progress = progress
         self.record = CalibrationRecord(out_dir, resume=resume, write=is_root)
         self.targets: dict[str, float] = {**case.targets.effective(), "phi_j": case.targets.phi_j}
-        self.evaluate = Evaluator(lab, self.record, case.seed, self.targets)
+        self.seeds = case.replicate_seeds()
+        self.evaluate = Evaluator(lab, self.record, self.seeds, self.targets)
+        self.level, self.levels = level
         self.eta = Eta(self.method, settings.outer_iterations)
         self.base = case.micro.replace(fric=math.tan(math.radians(case.targets.phi_j)))
-        self.latest: dict[str, float] = {}
         self.micro = self.base
+        self.pass_index = 0
+        # the last evaluation of all targets (its micro-properties may not be the current ones)
+        self.last_full: Evaluation | None = None
         self.pairs: list[PairResult] = []
         # inner pairs that did not converge in a pass that was not the last: (pass, flag, msg)
         self.soft_failures: list[tuple[int, str, str]] = []
+        # pairs whose search ended noise-limited: (pass, macro-property, message)
+        self.noise_limited: list[tuple[int, str, str]] = []
+        self._noisy: set[str] = set()  # properties already warned about
+        self.write_summary: Callable[[dict[str, Any]], None] = self.record.write_summary
+
+    def relative_se(self, ev: Evaluation, key: str, target: float | None = None) -> float | None:
+        """The standard error of ``ev``'s mean of ``key`` relative to ``target`` (default: the
+        property's target), or None when unknown (one packing)."""
+        se = ev.standard_errors.get(key)
+        if se is None or not math.isfinite(se):
+            return None
+        return se / (self.targets[key] if target is None else target)
+
+    def noise_notes(self, ev: Evaluation) -> list[str]:
+        """One line per target whose standard error in ``ev`` exceeds half the tolerance, naming
+        the fix."""
+        notes = []
+        for key in ERROR_KEYS:
+            rel = self.relative_se(ev, key) if key in ev.macro else None
+            if rel is not None and rel > 0.5 * self.tol:
+                notes.append(noise_note(key, rel, self.tol, len(self.seeds)))
+        return notes
 
     def errors(self, macro: dict[str, float]) -> dict[str, float]:
         return relative_errors(macro, self.targets)
 
-    def result(self, flag: str, message: str, macro: dict[str, float]) -> CalibrationResult:
-        """The calibration's outcome as it stands, with ``flag`` and ``message``."""
+    def result(self, flag: str, message: str, ev: Evaluation | None) -> CalibrationResult:
+        """The calibration's outcome with ``flag`` and ``message``: ``ev``'s micro-properties
+        and macro-properties (one evaluation; the current micro-properties without one)."""
+        macro = dict(ev.macro) if ev is not None else {}
+        ses = dict(ev.standard_errors) if ev is not None else {}
         return CalibrationResult(
-            micro=self.micro,
-            macro=dict(macro),
+            micro=ev.micro if ev is not None else self.micro,
+            macro=macro,
             errors=self.errors(macro),
             converged=flag == "converged",
             flag=flag,
@@ -134,12 +167,21 @@ class Calibrator:
             targets=dict(self.targets),
             lab_calls=self.evaluate.lab_calls,
             start=self.start,
+            lab_calls_this_run=self.evaluate.lab_calls_this_run,
+            macro_eval=ev.index if ev is not None else None,
+            standard_errors=ses,
+            replicates=self.seeds,
         )
 
     def commit(self, ev: Evaluation, step: Step, notes: tuple[str, ...]) -> None:
         """Record the evaluation (unless replayed), update the summary, log the progress."""
-        if ev.success:
-            self.latest.update(ev.macro)
+        if set(TESTS) <= set(ev.tests):
+            self.last_full = ev
+        for note in self.noise_notes(ev):
+            key = note.split(":", 1)[0]
+            if key not in self._noisy:
+                self._noisy.add(key)
+                logger.log(logging.WARNING if self.is_root else logging.DEBUG, "%s", note)
         if not ev.replayed:
             self.record.append(
                 {
@@ -147,12 +189,11 @@ class Calibrator:
                     **ev.line,
                     "timestamp": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                     "notes": list(notes),
+                    "level": self.level,
                 }
             )
         running = f"running: {step.pair} pass {step.pass_index} iteration {step.iteration}"
-        self.record.write_summary(
-            self.result("running", running, self.latest).to_dict(provisional=True)
-        )
+        self.write_summary(self.result("running", running, ev).to_dict(provisional=True))
         evals, wall = self.evaluate.evals, self.evaluate.wall
         info = step.progress(
             evaluations=evals,
@@ -162,9 +203,11 @@ class Calibrator:
         )
         status = "" if ev.success else f" FAILED ({ev.reason})"
         source = " [record]" if ev.replayed else " [cache]" if ev.cached else ""
+        where = f"level {self.level}/{self.levels} " if self.levels > 1 else ""
         logger.log(
             logging.INFO if self.is_root else logging.DEBUG,
-            "%s",
+            "%s%s",
+            where,
             info.log_line(status=status, source=source),
         )
         if self.progress is not None:
@@ -217,7 +260,7 @@ class Calibrator:
             value = ev.macro.get(spec.macro_name)
             if ev.success and value is not None:
                 error = value / target - 1.0
-                solver.tell(x, error)
+                solver.tell(x, error, se=self.relative_se(ev, spec.macro_name, target))
             else:
                 error = math.nan
                 solver.fail(x, ev.reason or f"no {spec.macro_name} in the results")
@@ -250,8 +293,8 @@ class Calibrator:
                 result=result,
             )
         )
-        if math.isfinite(result.root):
-            self.micro = micros.get(result.root, self.micro)
+        # the pair's best point; without one (its first evaluation failed) the state before it
+        self.micro = micros.get(result.root, state.micro(self.base))
         if not result.converged:
             self._not_converged(spec, result, target, scale, pass_index, stage, soft)
         apply = spec.apply_first if first and spec.apply_first is not None else spec.apply
@@ -267,8 +310,19 @@ class Calibrator:
         stage: Stage,
         soft: bool,
     ) -> None:
-        """Stop the sequence, or (``soft``) keep the best value and go on with a warning."""
+        """Stop the sequence, or (``soft``) keep the best value and go on with a warning. A
+        noise-limited pair keeps its best value and the sequence goes on in any pass (another
+        pass cannot resolve it better; the verdict names it when its target stays out of
+        tolerance)."""
         message = diagnose(spec, result, target, scale, pass_index, stage)
+        if result.flag == "noise_limited":
+            logger.log(
+                logging.WARNING if self.is_root else logging.DEBUG,
+                "%s; keeping the best value and going on",
+                message,
+            )
+            self.noise_limited.append((pass_index, spec.macro_name, message))
+            return
         if (
             soft
             and result.flag in ("no_root", "maxiter", "stalled")

@@ -26,6 +26,7 @@ __all__ = [
     "Progress",
     "Stage",
     "Step",
+    "noise_note",
     "relative_errors",
 ]
 
@@ -34,12 +35,24 @@ ERROR_KEYS: tuple[str, ...] = ("E", "nu", "sigma_t", "sigma_c", "ratio", "phi")
 
 Stage = Literal["inner", "outer", "final", "verify"]
 """Where in the sequence an evaluation belongs: an inner pair, the outer phi_b pass, the final
-c_b adjustment, or the verification at the final micro-properties."""
+c_b adjustment, or the closing evaluation of all targets at the reported micro-properties."""
 
 
 def relative_errors(macro: Mapping[str, float], targets: Mapping[str, float]) -> dict[str, float]:
     """Signed relative errors ``macro / target - 1`` of the :data:`ERROR_KEYS` in ``macro``."""
     return {k: macro[k] / targets[k] - 1.0 for k in ERROR_KEYS if k in macro}
+
+
+def noise_note(key: str, relative_se: float, tolerance: float, packings: int) -> str:
+    """The warning for a property whose standard error exceeds half the tolerance, naming the
+    fix (it starts with ``key:``)."""
+    return (
+        f"{key}: standard error {relative_se:.2%} of the target (mean of {packings} "
+        f"packing{'s' if packings != 1 else ''}) exceeds half the tolerance "
+        f"({0.5 * tolerance:.2%}): the ensemble cannot resolve the tolerance on {key}; use more "
+        "replicates (calibration.replicates; the standard error falls as 1/sqrt(N)) or a larger "
+        "resolution (packing.resolution)"
+    )
 
 
 def _fmt_duration(seconds: float) -> str:
@@ -170,7 +183,8 @@ class CalibrationResult:
     micro
         Calibrated micro-properties (the best reached when not converged).
     macro
-        Macro-properties measured at ``micro`` (latest known values when not converged).
+        Macro-properties of one evaluation of all targets at ``micro`` (``macro_eval``); a
+        failed test's are missing.
     errors
         Signed relative error of each of E, nu, sigma_t, sigma_c, ratio, phi.
     converged
@@ -192,9 +206,32 @@ class CalibrationResult:
     targets
         Effective targets (E, nu, sigma_t, sigma_c, phi, ratio, phi_j).
     lab_calls
-        ``Lab.run`` calls made by this process (0 for a fully replayed resume).
+        ``Lab.run`` calls of the whole calibration: the recorded ones of earlier (killed) runs
+        and those of the run that produced this result.
     start
         The warm-start micro-properties, or None (the paper's iteration-1 values).
+    lab_calls_this_run
+        ``Lab.run`` calls made by the run (process) that produced this result (0 for a fully
+        replayed resume).
+    macro_eval
+        The evaluation (``eval`` of its ``record.jsonl`` line) that ``macro``, ``errors`` and
+        the standard errors come from: one evaluation of all targets at ``micro`` (None when
+        no evaluation was made).
+    standard_errors
+        Standard error of each mean in ``macro`` (its units; None for one packing).
+    replicates
+        Seeds of the packings every evaluation ran on (replicate 0 is ``seed``).
+    verification
+        The held-out verification, ``{property: {mean, sd, n, error}}`` over
+        ``calibration.verify_replicates`` packings never used in the calibration, or None.
+    verification_run
+        How the verification was made: ``seeds``, ``failed`` (seed: reason), ``wall_time``,
+        ``lab_calls``, or why it was ``skipped``; None when it is off.
+    levels
+        One summary per level of ``calibration.levels`` (a single level without them).
+    already_finished
+        The result was read back from a finished run directory by a resume that ran nothing
+        (not part of :meth:`to_dict`).
     """
 
     micro: Micro
@@ -212,6 +249,14 @@ class CalibrationResult:
     targets: dict[str, float] = field(default_factory=dict)
     lab_calls: int = 0
     start: Micro | None = None
+    lab_calls_this_run: int = 0
+    macro_eval: int | None = None
+    standard_errors: dict[str, float | None] = field(default_factory=dict)
+    replicates: tuple[int, ...] = ()
+    verification: dict[str, dict[str, Any]] | None = None
+    verification_run: dict[str, Any] | None = None
+    levels: tuple[dict[str, Any], ...] = ()
+    already_finished: bool = field(default=False, compare=False)
 
     def to_dict(self, *, provisional: bool = False) -> dict[str, Any]:
         """The ``calibration.json`` mapping.
@@ -233,6 +278,13 @@ class CalibrationResult:
             "flag": self.flag,
             "message": self.message,
             "lab_calls": self.lab_calls,
+            "lab_calls_this_run": self.lab_calls_this_run,
+            "macro_eval": self.macro_eval,
+            "standard_errors": dict(self.standard_errors),
+            "replicates": list(self.replicates),
+            "verification": self.verification,
+            "verification_run": self.verification_run,
+            "levels": [dict(level) for level in self.levels],
         }
         if provisional:
             return summary
@@ -256,3 +308,62 @@ class CalibrationResult:
             for p in self.pairs
         ]
         return summary
+
+    @classmethod
+    def from_dict(cls, summary: Mapping[str, Any], *, already_finished: bool = False
+                  ) -> CalibrationResult:
+        """The result a final ``calibration.json`` mapping (:meth:`to_dict`) describes.
+
+        The pairs' solver histories are not in the summary and come back empty;
+        ``from_dict(r.to_dict()).to_dict() == r.to_dict()``.
+        """
+        start = summary.get("start")
+        pairs = tuple(
+            PairResult(
+                pair=p["pair"],
+                pass_index=p["pass"],
+                stage=p["stage"],
+                micro_name=p["micro_name"],
+                macro_name=p["macro_name"],
+                target=p["target"],
+                micro_value=p["micro_value"],
+                result=RootResult(
+                    root=p["R"],
+                    iterations=p["iterations"],
+                    function_calls=p["iterations"],
+                    converged=p["flag"] == "converged",
+                    flag=p["flag"],
+                    method=summary["method"],
+                    history=(),
+                    error=p["error"],
+                    message=p["message"],
+                    notes=tuple(p["notes"]),
+                ),
+            )
+            for p in summary.get("pairs", ())
+        )
+        return cls(
+            micro=Micro.from_dict(summary["micro"]),
+            macro=dict(summary["macro"]),
+            errors=dict(summary["errors"]),
+            converged=bool(summary["converged"]),
+            flag=summary["flag"],
+            message=summary["message"],
+            iterations=int(summary["iterations"]),
+            pairs=pairs,
+            wall_time=float(summary["wall_time"]),
+            method=summary["method"],
+            tolerance=float(summary["tolerance"]),
+            seed=int(summary["seed"]),
+            targets=dict(summary.get("targets") or {}),
+            lab_calls=int(summary.get("lab_calls", 0)),
+            start=Micro.from_dict(start) if isinstance(start, Mapping) else None,
+            lab_calls_this_run=int(summary.get("lab_calls_this_run", 0)),
+            macro_eval=summary.get("macro_eval"),
+            standard_errors=dict(summary.get("standard_errors") or {}),
+            replicates=tuple(summary.get("replicates") or ()),
+            verification=summary.get("verification"),
+            verification_run=summary.get("verification_run"),
+            levels=tuple(summary.get("levels") or ()),
+            already_finished=already_finished,
+        )

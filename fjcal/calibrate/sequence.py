@@ -13,8 +13,15 @@ order:
 
 then UCS, tension and the triaxial series run at the resulting micro-properties (pair ``fa``,
 stage ``outer``) and give phi for the outer solver. After the outer loop, if sigma_c or
-sigma_c/|sigma_t| is out of tolerance, c_b is adjusted once more (pair ``coh``, stage ``final``)
-and the triaxial series is repeated at the final micro-properties (pair ``verify``).
+sigma_c/|sigma_t| is out of tolerance, c_b is adjusted once more (pair ``coh``, stage ``final``).
+
+The calibration ends on one evaluation of all targets (UCS, tension, triaxial) at the
+micro-properties it reports: the last outer evaluation when nothing changed after it, else a
+closing evaluation (pair ``verify``) after the final c_b adjustment or after an early stop (a pair
+that cannot converge, a failed evaluation). Every number ``calibration.json`` shows
+(``macro``, ``errors``) comes from that one evaluation (``macro_eval``). A pair that stops early
+reports its best point (the state before it when its first evaluation failed), never a failed
+trial; a failed outer evaluation ends the sequence (its phi_b has no value to go on from).
 
 Every pair works on the micro/macro ratio ``R = micro / target macro`` (Table 5). In the first
 pass iteration 1 uses ``R = 1`` (``emod = E``, ``ten = sigma_t``, ``coh = sigma_c``,
@@ -35,7 +42,9 @@ that point) with half the tolerance, which splits the sigma_t error evenly betwe
 and the sigma_c/|sigma_t| errors; it is a design choice of this implementation (the paper only
 says c_b is adjusted again).
 
-This module holds :func:`calibrate` and the loop, which reads as the steps above. The parts:
+This module holds one level's sequence, :func:`calibrate_level`, and the loop, which reads as
+the steps above (:func:`fjcal.calibrate.calibrate` in :mod:`fjcal.calibrate.calibration` chains
+the levels and adds the held-out verification). The parts:
 the pairs as data and the diagnosis of a pair that did not converge in
 :mod:`fjcal.calibrate.pairs`; the run's state, one pair's search and the commit of an
 evaluation (record line, provisional summary, progress, log) in
@@ -47,14 +56,14 @@ the root finders in :mod:`fjcal.calibrate.solvers`.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from fjcal.calibrate.calibrator import Calibrator, SequenceStop
-from fjcal.calibrate.evaluations import CalibrationError, Evaluation, Lab
+from fjcal.calibrate.evaluations import TESTS, Evaluation, Lab
 from fjcal.calibrate.pairs import (
     INNER,
     PAIRS,
@@ -65,81 +74,38 @@ from fjcal.calibrate.pairs import (
     paper_start,
     warm_state,
 )
-from fjcal.calibrate.record import MICRO_YAML
 from fjcal.calibrate.results import ERROR_KEYS, CalibrationResult, PairResult, Progress, Step
-from fjcal.calibrate.solvers import make_solver
-from fjcal.config import CalibrationSettings, Case, CaseError, Micro, dump_micro
+from fjcal.calibrate.solvers import RootResult, make_solver
+from fjcal.config import Case, Micro
 
-__all__ = ["calibrate"]
+__all__ = ["calibrate_level"]
 
 logger = logging.getLogger("fjcal.calibrate")
 
 
-def _settings(case: Case, method: str | None, tolerance: float | None) -> CalibrationSettings:
-    """``case.calibration`` with the overrides, checked by the case schema."""
-    changes: dict[str, object] = {}
-    if method:
-        changes["method"] = method
-    if tolerance is not None:
-        changes["tolerance"] = float(tolerance)
-    try:
-        return dataclasses.replace(case.calibration, **changes)
-    except CaseError as exc:
-        raise CalibrationError(str(exc)) from None
-
-
-def calibrate(
+def calibrate_level(
     case: Case,
     lab: Lab,
-    out_dir: str | Path,
+    out: Path,
     *,
-    method: str | None = None,
-    tolerance: float | None = None,
-    resume: bool = False,
-    progress: Callable[[Progress], None] | None = None,
-    is_root: bool = True,
-    start: Micro | None = None,
+    resume: bool,
+    progress: Callable[[Progress], None] | None,
+    is_root: bool,
+    start: Micro | None,
+    level: tuple[int, int] = (1, 1),
+    write_summary: Callable[[dict[str, Any]], None] | None = None,
 ) -> CalibrationResult:
-    """Calibrate the micro-properties of ``case`` to its targets with the paper's sequence.
+    """Run the paper's sequence for one level: ``case`` (its packing, loading and calibration
+    settings; ``case.calibration.levels`` is not read) on ``lab``, recorded in ``out``.
 
-    Parameters
-    ----------
-    case
-        The material: targets, fixed micro-properties (``strength_cov``; ``fric`` is set to
-        ``tan(phi_j)``) and calibration settings.
-    lab
-        Runs the lab tests (:class:`~fjcal.calibrate.evaluations.Lab`).
-    out_dir
-        Run directory: ``record.jsonl``, ``record.csv``, ``calibration.json``, ``micro.yaml``.
-    method, tolerance
-        Override ``case.calibration.method`` / ``.tolerance`` (checked as the case file's).
-    resume
-        Replay the existing record: recorded evaluations are not run again.
-    progress
-        Called with a :class:`~fjcal.calibrate.results.Progress` after every evaluation.
-    is_root
-        Write files and log at INFO (False on non-root MPI ranks).
-    start
-        Warm start: the first pass starts every pair from these micro-properties (emod, kratio,
-        ten, coh, fa; its fric and strength_cov are not used) instead of the paper's
-        iteration-1 values.
-
-    Returns
-    -------
-    CalibrationResult
-        ``converged`` False (with ``flag`` and ``message``) when a pair cannot converge. The
-        report and the final UCS at the calibrated micro-properties:
-        :func:`fjcal.report.write_calibration_report`.
-
-    Raises
-    ------
-    CalibrationError
-        Unknown method or tolerance out of range.
-    fjcal.calibrate.record.RecordError
-        ``out_dir`` already holds a record and ``resume`` is False.
+    The public entry point is :func:`fjcal.calibrate.calibrate`, which chains the levels and
+    verifies the result; see there for the parameters. ``level`` is (this level, the number of
+    levels), shown in the log and recorded in every line. ``write_summary`` receives the
+    provisional ``calibration.json`` mapping after every evaluation (default: written to
+    ``out``). Returns the level's result, ending on one evaluation of all targets at its
+    micro-properties; nothing final is written here.
     """
-    settings = _settings(case, method, tolerance)
-    out = Path(out_dir)
+    settings = case.calibration
     cal = Calibrator(
         case,
         lab,
@@ -149,31 +115,47 @@ def calibrate(
         progress=progress,
         is_root=is_root,
         start=start,
+        level=level,
     )
+    if write_summary is not None:
+        cal.write_summary = write_summary
+    n = len(cal.seeds)
     logger.log(
         logging.INFO if is_root else logging.DEBUG,
         "calibrating %s: method %s, tolerance %.2f%%, up to %d outer passes, %d iterations per "
-        "pair",
+        "pair, %d packing%s (seeds %s)",
         case.name,
         settings.method,
         100 * settings.tolerance,
         settings.outer_iterations,
         settings.max_iterations,
+        n,
+        "s" if n != 1 else "",
+        ", ".join(str(sd) for sd in cal.seeds),
     )
     try:
-        flag, message, macro = _sequence(cal)
+        passes = _sequence(cal)
     except SequenceStop as stop:
-        flag, message, macro = stop.flag, stop.message, dict(cal.latest)
-        logger.log(logging.ERROR if is_root else logging.DEBUG, "%s", message)
-    result = cal.result(flag, message, macro)
-    if is_root:
-        cal.record.write_summary(result.to_dict())
-        dump_micro(result.micro, out / MICRO_YAML)
-    return result
+        logger.log(logging.ERROR if is_root else logging.DEBUG, "%s", stop.message)
+        closing = _closing_evaluation(cal)
+        flag, message = stop.flag, stop.message
+        if not closing.success and closing.reason not in message:
+            message += (
+                f"; the evaluation of all targets at the reported micro-properties failed: "
+                f"{closing.reason}"
+            )
+    else:
+        closing = _closing_evaluation(cal)
+        flag, message = _verdict(cal, closing, passes)
+    for note in cal.noise_notes(closing):
+        logger.log(logging.WARNING if is_root else logging.DEBUG, "at the end: %s", note)
+    return cal.result(flag, message, closing)
 
 
-def _sequence(cal: Calibrator) -> tuple[str, str, dict[str, float]]:
-    """The outer phi_b loop, the inner pairs, the final c_b adjustment and the verification."""
+def _sequence(cal: Calibrator) -> int:
+    """The outer phi_b loop, the inner pairs and the final c_b adjustment; leaves the calibrated
+    set in ``cal.micro`` and returns the number of outer passes (raises :class:`SequenceStop`
+    when a pair cannot converge)."""
     s = cal.settings
     if cal.start is None:
         state = cold_state(cal.targets, s.initial_ten)
@@ -190,9 +172,40 @@ def _sequence(cal: Calibrator) -> tuple[str, str, dict[str, float]]:
                 state.fa,
             )
     state, full, passes = _outer_passes(cal, state)
-    state, macro = _final_adjustment(cal, state, dict(full.macro), passes)
+    state = _final_adjustment(cal, state, full, passes)
     cal.micro = state.micro(cal.base)
-    return _verdict(cal, macro, passes)
+    return passes
+
+
+def _closing_evaluation(cal: Calibrator) -> Evaluation:
+    """One evaluation of all targets at the reported micro-properties ``cal.micro``: the last
+    one made there (a converged sequence ends on one, and a failed outer evaluation is one), or
+    a new one (stage ``verify``) after an early stop. The summary's numbers all come from it."""
+    last = cal.last_full
+    if last is not None and last.micro == cal.micro:
+        return last
+    t = cal.targets
+    fa = PAIRS["fa"]
+    ev = cal.evaluate(cal.micro, TESTS)
+    phi = ev.macro.get("phi")
+    cal.commit(
+        ev,
+        Step(
+            pass_index=cal.pass_index,
+            stage="verify",
+            pair="verify",
+            iteration=1,
+            micro_name=fa.micro_name,
+            micro_value=cal.micro.fa,
+            R=cal.micro.fa / t["phi"],
+            macro_name=fa.macro_name,
+            macro_value=phi,
+            target=t["phi"],
+            error=(phi / t["phi"] - 1.0) if phi is not None else math.nan,
+        ),
+        (),
+    )
+    return ev
 
 
 def _outer_passes(cal: Calibrator, state: State) -> tuple[State, Evaluation, int]:
@@ -222,6 +235,7 @@ def _outer_passes(cal: Calibrator, state: State) -> tuple[State, Evaluation, int
         if fa_solver.done and not retry:
             break
         k += 1
+        cal.pass_index = k
         x_fa = fa_solver.ask() if not fa_solver.done else fa_solver.result().root
         state = fa.apply(state, x_fa * t["phi"])
         first = k == 1 and cal.start is None  # the paper's iteration-1 values
@@ -244,7 +258,7 @@ def _outer_passes(cal: Calibrator, state: State) -> tuple[State, Evaluation, int
         if full.success and phi is not None:
             e_phi = phi / t["phi"] - 1.0
             if not fa_solver.done:
-                fa_solver.tell(x_fa, e_phi)
+                fa_solver.tell(x_fa, e_phi, se=cal.relative_se(full, "phi"))
         else:
             e_phi = math.nan
             if not fa_solver.done:
@@ -267,6 +281,16 @@ def _outer_passes(cal: Calibrator, state: State) -> tuple[State, Evaluation, int
             fa_solver.notes[fa_notes:],
         )
         fa_notes = len(fa_solver.notes)
+        if math.isnan(e_phi):
+            # a failed outer evaluation ends the sequence: its phi_b gives no value to go on from
+            # (another pass would start from phi_b = nan)
+            if fa_solver.flag == "failed":
+                _fa_pair(cal, fa_solver.result(), k)
+            raise SequenceStop(
+                "failed",
+                f"pair {fa.label} (fa, pass {k}, outer): the evaluation at the calibrated set "
+                f"failed: {full.reason or 'no phi in the triaxial result'}",
+            )
 
     # a pair that did not converge in the last pass run stops the calibration with its reason
     last = [(flag, msg) for p, flag, msg in cal.soft_failures if p == k]
@@ -274,6 +298,23 @@ def _outer_passes(cal: Calibrator, state: State) -> tuple[State, Evaluation, int
         raise SequenceStop(last[0][0], last[0][1])
 
     r_fa = fa_solver.result()
+    _fa_pair(cal, r_fa, k)
+    if r_fa.flag == "noise_limited":
+        # the state of the last pass is kept: its inner pairs were calibrated at its phi_b and
+        # it has an evaluation of all targets; its phi is as good as the noise can tell
+        message = diagnose(fa, r_fa, t["phi"], t["phi"], k, "outer")
+        logger.log(logging.WARNING if cal.is_root else logging.DEBUG, "%s", message)
+        cal.noise_limited.append((k, "phi", message))
+    elif not r_fa.converged:
+        raise SequenceStop(r_fa.flag, diagnose(fa, r_fa, t["phi"], t["phi"], k, "outer"))
+    assert full is not None
+    return state, full, k
+
+
+def _fa_pair(cal: Calibrator, r_fa: RootResult, k: int) -> None:
+    """Keep the outer phi_b search's result among the pairs."""
+    fa = PAIRS["fa"]
+    phi = cal.targets["phi"]
     cal.pairs.append(
         PairResult(
             pair="fa",
@@ -281,30 +322,23 @@ def _outer_passes(cal: Calibrator, state: State) -> tuple[State, Evaluation, int
             stage="outer",
             micro_name=fa.micro_name,
             macro_name=fa.macro_name,
-            target=t["phi"],
-            micro_value=r_fa.root * t["phi"],
+            target=phi,
+            micro_value=r_fa.root * phi,
             result=r_fa,
         )
     )
-    if not r_fa.converged:
-        raise SequenceStop(r_fa.flag, diagnose(fa, r_fa, t["phi"], t["phi"], k, "outer"))
-    assert full is not None
-    return state, full, k
 
 
-def _final_adjustment(
-    cal: Calibrator, state: State, macro: dict[str, float], k: int
-) -> tuple[State, dict[str, float]]:
-    """When sigma_c or sigma_c/|sigma_t| drifted out of tolerance, adjust c_b once more and
-    verify phi at the final micro-properties. Returns the state and the final
-    macro-properties."""
+def _final_adjustment(cal: Calibrator, state: State, full: Evaluation, k: int) -> State:
+    """When sigma_c or sigma_c/|sigma_t| drifted out of tolerance at the last outer evaluation
+    ``full``, adjust c_b once more (the closing evaluation then verifies every target, phi
+    included, at the final micro-properties). Returns the state."""
     t = cal.targets
-    errors = cal.errors(macro)
+    errors = cal.errors(full.macro)
     if not (abs(errors.get("sigma_c", 0.0)) > cal.tol or abs(errors.get("ratio", 0.0)) > cal.tol):
-        return state, macro
+        return state
     aim = t["sigma_c"] * math.sqrt(1.0 + errors.get("sigma_t", 0.0))
-    coh_before = state.coh
-    state = cal.run_pair(
+    return cal.run_pair(
         PAIRS["coh"],
         state,
         pass_index=k,
@@ -314,45 +348,42 @@ def _final_adjustment(
         tol=0.5 * cal.tol,
         tests=("ucs", "tension"),
     )
-    cal.micro = state.micro(cal.base)
-    if state.coh == coh_before:
-        return state, macro
-    fa = PAIRS["fa"]
-    check = cal.evaluate(cal.micro, fa.tests)
-    phi = check.macro.get("phi")
-    cal.commit(
-        check,
-        Step(
-            pass_index=k,
-            stage="verify",
-            pair="verify",
-            iteration=1,
-            micro_name=fa.micro_name,
-            micro_value=state.fa,
-            R=state.fa / t["phi"],
-            macro_name=fa.macro_name,
-            macro_value=phi,
-            target=t["phi"],
-            error=(phi / t["phi"] - 1.0) if phi is not None else math.nan,
-        ),
-        (),
-    )
-    if not check.success:
-        raise SequenceStop(
-            "failed", f"verification run at the final micro-properties failed: {check.reason}"
-        )
-    return state, dict(check.macro)
 
 
-def _verdict(cal: Calibrator, macro: dict[str, float], k: int) -> tuple[str, str, dict[str, float]]:
-    """Flag and message of a sequence that ran to its end after ``k`` outer passes."""
-    errors = cal.errors(macro)
+def _with_se(cal: Calibrator, ev: Evaluation, key: str, error: float) -> str:
+    """``key +x.xx%`` with its standard error when known."""
+    rel = cal.relative_se(ev, key)
+    return f"{key} {error:+.2%}" + (f" (SE {rel:.2%})" if rel is not None else "")
+
+
+def _verdict(cal: Calibrator, ev: Evaluation, k: int) -> tuple[str, str]:
+    """Flag and message of a sequence that ran to its end after ``k`` outer passes, from the
+    closing evaluation ``ev`` at the final micro-properties."""
+    errors = cal.errors(ev.macro)
     bad = {key: v for key, v in errors.items() if abs(v) > cal.tol}
     missing = [key for key in ERROR_KEYS if key not in errors]
     if missing:
-        return ("failed", f"no final value for {', '.join(missing)}", macro)
+        why = f": {ev.reason}" if ev.reason else ""
+        return "failed", f"no final value for {', '.join(missing)}{why}"
+    noisy = {
+        key
+        for key in bad
+        if (cal.relative_se(ev, key) or 0.0) > 0.5 * cal.tol
+        or any(p == k and name == key for p, name, _ in cal.noise_limited)
+    }
+    if noisy:
+        listing = ", ".join(_with_se(cal, ev, key, bad[key]) for key in bad)
+        return (
+            "noise_limited",
+            (
+                f"after {k} outer passes, {listing} (tolerance {cal.tol:.2%}): the mean of "
+                f"{len(cal.seeds)} packing{'s' if len(cal.seeds) != 1 else ''} cannot resolve "
+                f"the tolerance on {', '.join(sorted(noisy))}; use more replicates "
+                "(calibration.replicates) or a larger resolution (packing.resolution)"
+            ),
+        )
     if bad:
-        listing = ", ".join(f"{key} {v:+.2%}" for key, v in bad.items())
+        listing = ", ".join(_with_se(cal, ev, key, v) for key, v in bad.items())
         return (
             "out_of_tolerance",
             (
@@ -360,14 +391,12 @@ def _verdict(cal: Calibrator, macro: dict[str, float], k: int) -> tuple[str, str
                 f"(tolerance {cal.tol:.2%}): interdependent pairs drifted; increase "
                 "calibration.outer_iterations or the tolerance"
             ),
-            macro,
         )
-    listing = ", ".join(f"{key} {v:+.2%}" for key, v in errors.items())
+    listing = ", ".join(_with_se(cal, ev, key, v) for key, v in errors.items())
     return (
         "converged",
         (
             f"all targets within {cal.tol:.2%} after {cal.evaluate.evals} evaluations in {k} "
             f"outer passes ({listing})"
         ),
-        macro,
     )
