@@ -17,12 +17,16 @@ micro-properties) on one core:
   halved (paired by packing). The quasi-static step strain of R is the largest whose halving
   changes sigma_c by less than ``--tolerance`` (default 2 %).
 
-Printed and written to ``OUT/cost.json``; a report, never asserted. A test already finished in
-OUT with the same inputs is read back, not rerun. Wall times on a shared machine are not
-figures to quote (give the load); steps and the ratios of one run are::
+Under ``mpiexec -n K`` every test runs on all K ranks (one LAMMPS decomposed over them; the
+cost rows say how many), for the speed-up of ``--ranks-per-test K``. Printed and written to
+``OUT/cost.json`` (``cost-npK.json``) and ``OUT/rates.json``; a report, never asserted. A test
+already finished in OUT with the same inputs is read back, not rerun. Wall times on a shared
+machine are not figures to quote (give the load); steps and the ratios of one run are::
 
     python bench/cost_growth.py --out runs/cost --resolutions 10 20 40 --nr 1 2 4 \\
         [--max-strain 0.002] [--rate-resolutions 10 20] [--rate-seeds 3] [--skip-cost]
+    mpiexec -n 2 python bench/cost_growth.py --out runs/cost --resolutions 40 --nr 2 \\
+        --max-strain 0.002 --rate-resolutions              # the same runs on 2 ranks
 """
 
 from __future__ import annotations
@@ -73,22 +77,26 @@ def loop_time(log_file: Path) -> tuple[float, float, int]:
 
 
 def specimen(case: Case, out: Path, resolution: int, nr: int, seed: int) -> Any:
-    """The case's specimen at ``resolution`` and ``nr`` with ``seed``, packed once into OUT."""
+    """The case's specimen at ``resolution`` and ``nr`` with ``seed``, packed once into OUT (by
+    rank 0 under MPI)."""
+    from fjcal.parallel import barrier, is_root
     from fjcal.specimen import load_specimen, pack
 
     folder = out / "specimens" / f"r{resolution}_nr{nr}_s{seed}"
     packing = replace(case.packing, resolution=resolution, nr=nr)
     info = folder / "specimen.json"
+    fresh = True
     if info.is_file():
         stored = json.loads(info.read_text(encoding="utf-8"))
-        if stored.get("packing") == json.loads(json.dumps(packing.to_dict())) and \
-                stored.get("seed") == seed:
-            return load_specimen(folder)
-    start = time.perf_counter()
-    spec = pack(packing, folder, seed=seed, micro=case.micro)
-    log.info("packed R = %d, N_r = %d, seed %d: %d discs in %.0f s", resolution, nr, seed,
-             spec.n_particles, time.perf_counter() - start)
-    return spec
+        fresh = not (stored.get("packing") == json.loads(json.dumps(packing.to_dict()))
+                     and stored.get("seed") == seed)
+    if fresh and is_root():
+        start = time.perf_counter()
+        spec = pack(packing, folder, seed=seed, micro=case.micro)
+        log.info("packed R = %d, N_r = %d, seed %d: %d discs in %.0f s", resolution, nr, seed,
+                 spec.n_particles, time.perf_counter() - start)
+    barrier()
+    return load_specimen(folder)
 
 
 def ucs(case: Case, spec: Any, loading: Loading, run_dir: Path, timing: int = 0) -> dict[str, Any]:
@@ -108,10 +116,13 @@ def ucs(case: Case, spec: Any, loading: Loading, run_dir: Path, timing: int = 0)
             if kept.is_file():
                 cpu = json.loads(kept.read_text(encoding="utf-8"))["cpu"]
     if result is None:
+        from fjcal.parallel import is_root
+
         c0 = time.process_time()
         result = run_ucs(spec, case.micro, loading, run_dir, seed=case.seed, timing=timing)
         cpu = time.process_time() - c0
-        (run_dir / "cpu.json").write_text(json.dumps({"cpu": cpu}))
+        if is_root():
+            (run_dir / "cpu.json").write_text(json.dumps({"cpu": cpu}))
     loop, loop_cpu, steps = loop_time(run_dir / "log.lammps")
     return {
         "status": result.status, "success": result.success, "steps": result.steps,
@@ -123,16 +134,19 @@ def ucs(case: Case, spec: Any, loading: Loading, run_dir: Path, timing: int = 0)
 
 
 def cost_table(case: Case, out: Path, resolutions: Sequence[int], nrs: Sequence[int],
-               max_strain: float | None) -> list[dict[str, Any]]:
-    """The cost rows: one UCS per (R, N_r)."""
+               max_strain: float | None, ranks: int = 1) -> list[dict[str, Any]]:
+    """The cost rows: one UCS per (R, N_r), on ``ranks`` MPI ranks (one LAMMPS decomposed
+    over them)."""
     loading = case.loading if max_strain is None else replace(case.loading, max_strain=max_strain)
     rows = []
     for res in resolutions:
         for nr in nrs:
             spec = specimen(case, out, res, nr, case.seed)
             tag = f"cost/r{res}_nr{nr}" + ("" if max_strain is None else f"_to{max_strain:g}")
+            tag += f"_np{ranks}" if ranks > 1 else ""
             row = ucs(case, spec, loading, out / tag, timing=1)
-            row.update(resolution=res, nr=nr, discs=spec.n_particles, joints=spec.n_joints)
+            row.update(resolution=res, nr=nr, discs=spec.n_particles, joints=spec.n_joints,
+                       ranks=ranks)
             rows.append(row)
             log.info("R %d N_r %d: %d steps, %.1f us/step", res, nr, row["steps"],
                      1e6 * row["loop"] / max(row["loop_steps"], 1))
@@ -165,8 +179,8 @@ def _mean_sd(values: Sequence[float]) -> tuple[float, float]:
 
 
 def print_cost(rows: Sequence[dict[str, Any]]) -> list[str]:
-    head = ("    R  N_r  discs  joints  elements     steps  status    us/step  CPU us/step  "
-            "ns/elem-step    wall s     CPU s")
+    head = ("    R  N_r  ranks  discs  joints  elements     steps  status    us/step  "
+            "CPU us/step  ns/elem-step    wall s     CPU s")
     lines = ["UCS cost (one core; per step: LAMMPS loop time, wall and CPU):", head]
     full = {(r["resolution"], r["nr"]): r["steps"] for r in rows if r["status"] == "peak"}
     for r in rows:
@@ -174,7 +188,8 @@ def print_cost(rows: Sequence[dict[str, Any]]) -> list[str]:
         cpu_step = r["loop_cpu"] / max(r["loop_steps"], 1)
         elements = r["joints"] * r["nr"]
         lines.append(
-            f"  {r['resolution']:3d}  {r['nr']:3d}  {r['discs']:5d}  {r['joints']:6d}  "
+            f"  {r['resolution']:3d}  {r['nr']:3d}  {r.get('ranks', 1):5d}  {r['discs']:5d}  "
+            f"{r['joints']:6d}  "
             f"{elements:8d}  {r['steps']:8d}  {r['status']:8s} {1e6 * per_step:9.1f}  "
             f"{1e6 * cpu_step:11.1f}  {1e9 * cpu_step / elements:12.2f}  {r['wall']:8.1f}  "
             f"{r['cpu']:8.1f}")
@@ -238,21 +253,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S")
+    from fjcal.parallel import get_executor
+
+    executor = get_executor("auto")
+    ranks, rank = executor.size, executor.rank  # under mpiexec -n K: every test on K ranks
     case = load_case(args.case)
-    out: dict[str, Any] = {"case": str(args.case), "load": os.getloadavg()}
+    out: dict[str, Any] = {"case": str(args.case), "load": os.getloadavg(), "ranks": ranks}
     lines = [(f"case {case.name}: step_strain {case.loading.step_strain:.3g}, timestep_factor "
               f"{case.loading.timestep_factor:g}, sample_every {case.loading.sample_every}; "
               f"load {os.getloadavg()[0]:.1f}")]
     if not args.skip_cost:
-        out["cost"] = cost_table(case, args.out, args.resolutions, args.nr, args.max_strain)
-        (args.out / "cost.json").write_text(json.dumps(out, indent=1))
+        out["cost"] = cost_table(case, args.out, args.resolutions, args.nr, args.max_strain,
+                                 ranks)
+        name = "cost.json" if ranks == 1 else f"cost-np{ranks}.json"
+        if rank == 0:
+            (args.out / name).write_text(json.dumps(out, indent=1))
         lines += print_cost(out["cost"])
     if args.rate_resolutions:
         out["rates"] = rate_table(case, args.out, args.rate_resolutions, args.rate_seeds,
                                   args.step_strains)
-        (args.out / "cost.json").write_text(json.dumps(out, indent=1))
+        if rank == 0:
+            (args.out / "rates.json").write_text(json.dumps(out, indent=1))
         lines += print_rates(out["rates"], args.tolerance)
-    print("\n".join(lines))
+    if rank == 0:
+        print("\n".join(lines))
     return 0
 
 
