@@ -19,7 +19,16 @@ from __future__ import annotations
 
 import re
 
-from fjcal.config import CalibrationSettings, Case, CaseError, Loading, Micro, Packing, Targets
+from fjcal.config import (
+    CalibrationSettings,
+    Case,
+    CaseError,
+    Loading,
+    Micro,
+    Packing,
+    Parallel,
+    Targets,
+)
 from fjcal.fishtank import loading as _loading
 from fjcal.fishtank import material as _material
 from fjcal.fishtank.fish import FishValues
@@ -102,6 +111,8 @@ def convert(fish: FishValues, *, name: str | None = None) -> Imported:
         )
     for key in CalibrationSettings().to_dict():
         r.comments[f"calibration.{key}"] = "fjcal default"
+    for key in Parallel().to_dict():
+        r.comments[f"parallel.{key}"] = "fjcal default"
     try:
         case = Case(
             name=case_name,

@@ -162,6 +162,8 @@ def loading(r: Reader, packing: Packing, micro: Micro) -> dict[str, Any]:
         "sample_every",
         "triaxial_stages",
         "sigma3_max_ratio",
+        "fast_factor",
+        "fast_crack_fraction",
     ):
         r.comments.setdefault(f"loading.{key}", "fjcal default (no FISHTank equivalent)")
     r.comments.setdefault("loading.triaxial_post_peak_drop", "fjcal default")

@@ -72,7 +72,7 @@ def render_case(imported: Imported) -> str:
     data = imported.case.to_dict()
     for top in ("name", "seed"):
         body.append(_line(top, data[top], imported.comments.get(top, ""), 0))
-    for section in ("packing", "micro", "targets", "loading", "calibration"):
+    for section in ("packing", "micro", "targets", "loading", "calibration", "parallel"):
         body.append(f"{section}:")
         for key, value in data[section].items():
             body.append(_line(key, value, imported.comments.get(f"{section}.{key}", ""), 2))

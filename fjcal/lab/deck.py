@@ -434,9 +434,9 @@ def build_context(
         "neigh_every": _NEIGH_EVERY,
         "ramp_steps": ramp,
         "fast_factor": fast,
-        "n_fast": n_sample // fast,
-        "fast_crack_fraction": num(loading.fast_crack_fraction),
     }
+    if fast > 1:  # the fast start's numbers, in the decks only when it is on
+        ctx.update(n_fast=n_sample // fast, fast_crack_fraction=num(loading.fast_crack_fraction))
     ctx.update(p.test_context(base))
     return ctx
 
