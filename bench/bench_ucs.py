@@ -13,7 +13,8 @@ breakdowns are summed over the whole test. Printed, never asserted: this is a be
     python bench/bench_ucs.py --factors 0.2,0.4,0.6,0.8   # UCS at several timestep factors
 
 Options: --case FILE, --cache DIR (default: $FJCAL_BENCH_CACHE or ~/.cache/fjcal-bench),
---step-strain X and --timestep-factor F (override the case's loading), --fresh (repack),
+--step-strain X, --timestep-factor F and --fast-factor K (override the case's loading; K = 4:
+the fast start of loading.fast_factor), --fresh (repack),
 --no-timing (no breakdown: the runs exactly as a calibration runs them), -v (progress).
 Needs the FLATJOINT plugin (FJCAL_PLUGIN or an installed build).
 
@@ -238,6 +239,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--cache", type=Path, default=Path(default_cache))
     parser.add_argument("--step-strain", type=float, default=None)
     parser.add_argument("--timestep-factor", type=float, default=None)
+    parser.add_argument("--fast-factor", type=int, default=None,
+                        help="loading.fast_factor: the fast start until the first cracks")
     parser.add_argument("--rate-check", action="store_true",
                         help="also UCS and tension at the rate and at half the rate")
     parser.add_argument("--rate-samples", type=int, default=1,
@@ -264,12 +267,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         loading = replace(loading, step_strain=args.step_strain)
     if args.timestep_factor is not None:
         loading = replace(loading, timestep_factor=args.timestep_factor)
+    if args.fast_factor is not None:
+        loading = replace(loading, fast_factor=args.fast_factor)
     spec = cached_specimen(case, args.cache, args.fresh)
     runs = args.cache / "runs"
     out: list[str] = [
         f"case {case.name} ({args.case}): {spec.n_particles} discs, {spec.n_joints} joints, "
         f"step_strain {loading.step_strain:.3g}, timestep_factor {loading.timestep_factor:g}, "
-        f"sample_every {loading.sample_every}"
+        f"sample_every {loading.sample_every}, fast_factor {loading.fast_factor}"
     ]
 
     timing = not args.no_timing
