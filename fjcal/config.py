@@ -509,11 +509,11 @@ class Targets(_Section):
 class Loading(_Section):
     """Lab-test loading and stopping settings (paper Sect. 3.2, Eqs 4-5, Table 1).
 
-    ``fast_factor = k > 1`` is the fast start (opt-in): the platens of the compression tests
-    (UCS, triaxial stages) converge at k times the quasi-static speed until
+    ``fast_factor = k > 1`` is the fast start (opt-in) of the triaxial stages, where only the
+    peak matters: the platens converge at k times the quasi-static speed until
     ``fast_crack_fraction`` of the flat-joint elements have broken since loading began (the
-    elastic part, where the rate does not matter), then slow down to it over the speed ramp;
-    while fast, samples come every ``sample_every / k`` steps, the same strain per sample.
+    elastic part), then slow down to it over the speed ramp. The UCS keeps the quasi-static
+    rate throughout (the strain-ratio noise of the fast part moves sigma_ci).
     """
 
     SECTION: ClassVar[str] = "loading"
@@ -538,23 +538,14 @@ class Loading(_Section):
     servo_tolerance: float = _param(
         0.01, "float", "relative confining-stress tolerance", gt=0, lt=0.5
     )
-    fast_factor: int = _param(
-        1, "int", "platen speed / quasi-static speed until the first cracks (1: off)", ge=1,
-        le=16,
+    fast_factor: float = _param(
+        1.0, "float", "triaxial platen speed / quasi-static speed until the first cracks (1: off)",
+        ge=1, le=16,
     )
     fast_crack_fraction: float = _param(
         0.001, "float", "share of the flat-joint elements broken since loading began that ends "
         "the fast start", gt=0, lt=1,
     )
-
-    def _validate(self) -> None:
-        if self.sample_every % self.fast_factor:
-            raise CaseError(
-                f"loading.fast_factor = {self.fast_factor!r}: must divide loading.sample_every "
-                f"({self.sample_every!r}; while fast, a sample is taken every sample_every / "
-                "fast_factor steps, the same strain per sample)",
-                key="loading.fast_factor",
-            )
 
     def drop_for(self, test: str) -> float:
         """The post-peak stop drop of ``test`` (triaxial stages may stop sooner: only their

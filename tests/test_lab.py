@@ -463,47 +463,44 @@ def test_platens_follow_the_ramped_loading_speed(ucs_base: UCSResult) -> None:
 
 @pytest.mark.lammps
 @pytest.mark.requires_plugin
-def test_fast_start_until_the_first_cracks(packed: Specimen, ucs_base: UCSResult,
-                                           tmp_path: Path) -> None:
-    """loading.fast_factor = 5: the platens converge at 5 vload (ramped as usual), a sample
-    every sample_every / 5 steps, until fast_crack_fraction of the bonded elements have broken
-    (after the ramp); then the speed falls linearly to vload over ramp_steps, chunk by chunk,
-    and the samples return to every sample_every steps. Platen strain = 2 u / h0 with u summed
-    from that speed profile by hand; the default deck has none of it."""
-    fast = replace(FAST, fast_factor=5, fast_crack_fraction=0.002)
-    r = run_ucs(packed, MICRO.replace(kratio=1.5), fast, tmp_path / "fast")
+def test_fast_start_until_the_first_cracks(packed: Specimen, tmp_path: Path) -> None:
+    """loading.fast_factor = 4 in a triaxial stage: the platens converge at 4 vload (ramped as
+    usual) until fast_crack_fraction of the bonded elements have broken (after the ramp); then
+    the speed falls linearly to vload over ramp_steps, chunk by chunk; a sample every
+    sample_every steps throughout. Platen strain = 2 u / h0 with u summed from that speed
+    profile by hand. The UCS and tension decks and the default stage deck have none of it."""
+    fast = replace(FAST, fast_factor=4.0, fast_crack_fraction=0.002)
+    r = run_triaxial_stage(packed, MICRO, fast, 2.0e6, tmp_path / "fast")
     assert r.success, r.reason
-    deck = (r.run_dir / "ucs.lmp").read_text()
-    assert "fast_factor" not in (ucs_base.run_dir / "ucs.lmp").read_text()
-    vload, dt, ramp, n_fast, n_sample = (_deck_number(deck, n) for n in (
-        "vload", "dt", "ramp_steps", "n_fast", "n_sample"))
-    assert n_fast * 5 == n_sample == FAST.sample_every
+    deck = (r.run_dir / "triaxial.lmp").read_text()
+    for test, extra in (("ucs", {}), ("tension", {}), ("triaxial", {"sigma3": 2.0e6})):
+        loading = fast if test != "triaxial" else FAST
+        assert "fast_factor" not in render_deck(test, packed, MICRO, loading, tmp_path, **extra)
+    vload, dt, ramp, n_sample = (_deck_number(deck, n) for n in (
+        "vload", "dt", "ramp_steps", "n_sample"))
     status = read_status(r.run_dir / "status.yaml")
     s = read_timeseries(r.run_dir / "timeseries.csv")
     step, speed = s["step"], s["speed_factor"]
     k0, kf = status["load_step0"], status["fast_step"]
+    assert np.all(np.diff(step) == n_sample)
     i_f = int(np.flatnonzero(step == kf)[0])
     cracks = s["cracks_tensile"] + s["cracks_shear"]
     need = math.ceil(0.002 * s["bonded_elements"][0])
     assert kf - k0 >= ramp and cracks[i_f] >= need  # the first sample after the ramp with them
     assert np.all((cracks[:i_f] < need) | (step[:i_f] - k0 < ramp))
-    assert np.all(speed[: i_f + 2] == 5.0) and np.all(np.diff(step[: i_f + 1]) == n_fast)
-    # after the switch, the speed of the chunk ending at sample i: 5 - 4 (step - kf) / ramp
+    assert np.all(speed[: i_f + 2] == 4.0)
+    # after the switch, the speed of the chunk ending at sample i: 4 - 3 (step - kf) / ramp
     later = step[i_f + 1:]
-    want = np.where(later - n_fast - kf < ramp, 5.0 - 4.0 * (later - n_fast - kf) / ramp, 1.0)
-    np.testing.assert_allclose(speed[i_f + 1:][: len(want)], want, rtol=0, atol=1e-12)
-    slow = np.flatnonzero(speed == 1.0)
-    assert slow.size and np.all(np.diff(step[slow[0] + 3:]) == n_sample)
-    # platen displacement: the ramp at 5 vload, then the speed of each chunk
+    want = np.where(later - n_sample - kf < ramp, 4.0 - 3.0 * (later - n_sample - kf) / ramp,
+                    1.0)
+    np.testing.assert_allclose(speed[i_f + 1:], want, rtol=0, atol=1e-12)
+    assert np.count_nonzero(speed == 1.0) > 10 and np.count_nonzero((speed > 1) & (speed < 4)) > 3
+    # platen displacement: the ramp at 4 vload, then the speed of each chunk
     k = step - k0
-    u = 5 * vload * dt * np.where(k < ramp, k * (k + 1) / (2 * ramp), k - (ramp - 1) / 2)
+    u = 4 * vload * dt * np.where(k < ramp, k * (k + 1) / (2 * ramp), k - (ramp - 1) / 2)
     for i in range(i_f + 1, len(step)):
         u[i] = u[i - 1] + vload * dt * speed[i] * (step[i] - step[i - 1])
     np.testing.assert_allclose(s["axial_strain"], 2 * u / status["h0"], rtol=1e-9, atol=1e-13)
-    # the same strain per sample while fast as at vload
-    de = np.diff(s["axial_strain"])
-    assert de[i_f - 1] == pytest.approx(de[slow[0] + 5], rel=1e-6)
-    assert r.steps < ucs_base.steps
 
 
 @pytest.mark.lammps

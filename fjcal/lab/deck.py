@@ -22,10 +22,10 @@ the loading settings (paper Sect. 3.2):
   compression wave over the specimen height), so that no stress wave from a velocity jump is
   taken for a peak; the stop rule (``post_peak_drop`` below the running peak) applies once the
   peak exceeds ``stress_floor`` (twice the seating stress; 5 % of ``ten`` in tension).
-* the fast start (``loading.fast_factor = k > 1``, UCS and triaxial only): the platens converge
-  at ``k vload`` (samples every ``n_sample / k`` steps, the same strain per sample) until
-  ``fast_crack_fraction`` of the bonded elements have broken since loading began, then slow
-  down linearly to ``vload`` over ``ramp_steps``. Off (k = 1) the decks hold none of it.
+* the fast start (``loading.fast_factor = k > 1``, triaxial stages only): the platens
+  converge at ``k vload`` until ``fast_crack_fraction`` of the bonded elements have broken since
+  loading began, then slow down linearly to ``vload`` over ``ramp_steps``; samples stay every
+  ``n_sample`` steps. Off (k = 1) the decks hold none of it.
 
 Parameters are frozen dataclasses validated by :mod:`fjcal.config`'s rules: :class:`DeckParams`
 (every deck), :class:`ServoParams` (decks whose platens are servo-controlled before loading), and
@@ -280,8 +280,6 @@ class ServoParams(DeckParams):
     """Parameters of the decks that servo the platens (and walls) before loading: the UCS
     seating and the triaxial confinement. The stop rule waits for twice the seating stress."""
 
-    FAST: ClassVar[bool] = True
-
     seating_stress: float = _param(1.0e5, "float", "Pa, platen stress before loading", gt=0)
 
     def default_stress_floor(self, micro: Micro) -> float:
@@ -433,10 +431,10 @@ def build_context(
         "run_post": "yes" if p.timing else "no",
         "neigh_every": _NEIGH_EVERY,
         "ramp_steps": ramp,
-        "fast_factor": fast,
+        "fast_factor": float(fast),
     }
     if fast > 1:  # the fast start's numbers, in the decks only when it is on
-        ctx.update(n_fast=n_sample // fast, fast_crack_fraction=num(loading.fast_crack_fraction))
+        ctx.update(fast_crack_fraction=num(loading.fast_crack_fraction))
     ctx.update(p.test_context(base))
     return ctx
 

@@ -46,6 +46,7 @@ class TriaxialParams(ServoParams):
     ``max(sigma3, seating_stress)`` and ``sigma3`` before loading."""
 
     TEST: ClassVar[str] = "triaxial"
+    FAST: ClassVar[bool] = True  # loading.fast_factor applies: only the peak enters the fit
 
     sigma3: float = _param(MISSING, "float", "Pa, confining stress", ge=0)
     seating_stress: float = _param(1.0e5, "float", "Pa, least platen stress while confining",
