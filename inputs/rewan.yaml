@@ -57,6 +57,9 @@ loading:
   triaxial_stages: 5           # n >= 5 confined tests: Table 1
   sigma3_max_ratio: 0.25       # sigma_3max = 25 % of sigma_c: Table 1
   servo_tolerance: 0.01        # relative confining-stress tolerance: fjcal choice
+  fast_factor: 1.0             # triaxial stages: platen speed / the quasi-static one until the first cracks (the fast
+                               # start, doc/formulation.md Sect. 4.3): fjcal choice, 1 = off; 4 saves 6-7 % of a stage
+  fast_crack_fraction: 0.001   # the fast start ends once this share of the flat-joint elements has broken: fjcal choice
 
 calibration:
   tolerance: 0.03              # 3 % acceptance tolerance: Sect. 5.1
