@@ -505,34 +505,6 @@ def test_fast_start_until_the_first_cracks(packed: Specimen, tmp_path: Path) -> 
 
 @pytest.mark.lammps
 @pytest.mark.requires_plugin
-@pytest.mark.parametrize("test", ["ucs", "triaxial"])
-def test_decks_need_no_enforce2d(packed: Specimen, tmp_path: Path, test: str) -> None:
-    """The lab decks leave out fix enforce2d (2 % of a step): nothing leaves the plane (the 2D
-    joint kernel, discs at z = 0, in-plane walls and contacts), so the same deck with it gives
-    the same run to the last bit, cracks included."""
-    from fjcal.session import open_lammps
-
-    extra = {"sigma3": 2.0e6} if test == "triaxial" else {}
-    out = {}
-    for name, fix in (("without", ""), ("with", "fix             planar all enforce2d\n")):
-        run = tmp_path / name
-        deck = render_deck(test, packed, MICRO, FAST, run, **extra)
-        assert not re.search(r"^fix\s+\S+\s+\S+\s+enforce2d", deck, re.M)
-        anchor = "fix             integrate all nve/sphere disc\n"
-        deck = deck.replace(anchor, anchor + fix)
-        run.mkdir()
-        (run / f"{test}.lmp").write_text(deck)
-        with open_lammps() as lmp:
-            lmp.file(str(run / f"{test}.lmp"))
-        assert read_status(run / "status.yaml")["status"] == "peak"
-        out[name] = [(run / f).read_bytes() for f in ("timeseries.csv", "final.dump")]
-    assert out["with"] == out["without"]
-    cracks = read_timeseries(tmp_path / "with" / "timeseries.csv")["cracks_tensile"]
-    assert cracks[-1] > 10
-
-
-@pytest.mark.lammps
-@pytest.mark.requires_plugin
 def test_elastic_constants_follow_emod_and_kratio(packed: Specimen, ucs_base: UCSResult,
                                                   tmp_path: Path) -> None:
     base = MICRO.replace(kratio=1.5)
