@@ -219,6 +219,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="auto",
         help="spread tests over MPI ranks (auto: when started by mpiexec/srun)",
     )
+    c.add_argument(
+        "--ranks-per-test",
+        type=_positive_int,
+        metavar="K",
+        help="MPI ranks per lab test, one LAMMPS decomposed over them (must divide the number "
+        "of ranks; default: the case's parallel.ranks_per_test, 1)",
+    )
 
     r = sub.add_parser("report", help="(re)write the report of a calibration run")
     r.add_argument("run", type=Path, help="calibration run directory")
@@ -543,6 +550,7 @@ def cmd_calibrate(args: argparse.Namespace, executor) -> int:
     max_particles = _max_particles(args)
     for level in level_plan(case, args.out):  # every level's packing, before anything is written
         check_packing_size(level.case.packing, max_particles)
+    executor, case = _ranks_per_test(executor, case, args.ranks_per_test)
     out = Path(args.out)
     if args.resume:  # refuse another case before anything is touched (start.yaml included)
         check_case(case, out, resume=True, is_root=False)
@@ -577,6 +585,24 @@ def cmd_calibrate(args: argparse.Namespace, executor) -> int:
         if not result.converged:
             log.error("%s", result.message)
     return EXIT_OK if result.converged else EXIT_FAILED
+
+
+def _ranks_per_test(executor, case, override: int | None):
+    """The executor with the case's (or ``--ranks-per-test``'s) ranks per lab test, and the
+    case with that value."""
+    from dataclasses import replace
+
+    from fjcal.parallel import with_ranks_per_task
+
+    k = case.parallel.ranks_per_test if override is None else override
+    try:
+        executor = with_ranks_per_task(executor, k)
+    except ValueError:
+        key = "parallel.ranks_per_test" if override is None else "--ranks-per-test"
+        raise CaseError(
+            f"{key} = {k}: must divide the number of MPI ranks ({executor.size}, MPI ranks per "
+            f"lab test); run under mpiexec -n N with N a multiple of {k}", key=key) from None
+    return executor, replace(case, parallel=replace(case.parallel, ranks_per_test=k))
 
 
 def cmd_report(args: argparse.Namespace) -> int:

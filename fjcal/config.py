@@ -2,10 +2,11 @@
 
 A case file (YAML) describes one material: how to pack the specimen (:class:`Packing`), the
 flat-joint micro-properties (:class:`Micro`), the target macro-properties (:class:`Targets`), the
-lab-test loading settings (:class:`Loading`) and the calibration settings
-(:class:`CalibrationSettings`). :func:`load_case` reads it into a :class:`Case`; every value is
-checked once, when its dataclass is constructed, and bad input raises :class:`CaseError` naming
-the key path, the value, the allowed range and the units, e.g.::
+lab-test loading settings (:class:`Loading`), the calibration settings
+(:class:`CalibrationSettings`) and how the lab tests use MPI ranks (:class:`Parallel`).
+:func:`load_case` reads it into a :class:`Case`; every value is checked once, when its dataclass
+is constructed, and bad input raises :class:`CaseError` naming the key path, the value, the
+allowed range and the units, e.g.::
 
     micro.kratio = -1.0: must be > 0 (kn/ks, dimensionless)
 
@@ -47,6 +48,7 @@ __all__ = [
     "Micro",
     "MicroSource",
     "Packing",
+    "Parallel",
     "Targets",
     "case_from_dict",
     "dump_micro",
@@ -516,7 +518,14 @@ class Targets(_Section):
 
 @dataclass(frozen=True)
 class Loading(_Section):
-    """Lab-test loading and stopping settings (paper Sect. 3.2, Eqs 4-5, Table 1)."""
+    """Lab-test loading and stopping settings (paper Sect. 3.2, Eqs 4-5, Table 1).
+
+    ``fast_factor = k > 1`` is the fast start (opt-in) of the triaxial stages, where only the
+    peak matters: the platens converge at k times the quasi-static speed until
+    ``fast_crack_fraction`` of the flat-joint elements have broken since loading began (the
+    elastic part), then slow down to it over the speed ramp. The UCS keeps the quasi-static
+    rate throughout (the strain-ratio noise of the fast part moves sigma_ci).
+    """
 
     SECTION: ClassVar[str] = "loading"
 
@@ -539,6 +548,14 @@ class Loading(_Section):
     sigma3_max_ratio: float = _param(0.25, "float", "sigma_3max / sigma_c", gt=0, le=1)
     servo_tolerance: float = _param(
         0.01, "float", "relative confining-stress tolerance", gt=0, lt=0.5
+    )
+    fast_factor: float = _param(
+        1.0, "float", "triaxial platen speed / quasi-static speed until the first cracks (1: off)",
+        ge=1, le=16,
+    )
+    fast_crack_fraction: float = _param(
+        0.001, "float", "share of the flat-joint elements broken since loading began that ends "
+        "the fast start", gt=0, lt=1,
     )
 
     def drop_for(self, test: str) -> float:
@@ -715,12 +732,28 @@ class CalibrationSettings(_Section):
         return dataclasses.replace(settings, levels=levels)
 
 
+@dataclass(frozen=True)
+class Parallel(_Section):
+    """How a calibration's lab tests use MPI ranks (:mod:`fjcal.parallel`).
+
+    ``ranks_per_test = K``: each lab test (or triaxial stage) runs on K ranks, one LAMMPS
+    domain-decomposed over them; under ``mpiexec -n N`` (N a multiple of K) N / K tests run side
+    by side. With K = 1 every test is a serial LAMMPS on one rank. Results on K > 1 ranks agree
+    with the serial ones to round-off before cracking and diverge chaotically after it.
+    """
+
+    SECTION: ClassVar[str] = "parallel"
+
+    ranks_per_test: int = _param(1, "int", "MPI ranks per lab test", ge=1)
+
+
 _SECTIONS: tuple[tuple[str, type[_Section]], ...] = (
     ("packing", Packing),
     ("micro", Micro),
     ("targets", Targets),
     ("loading", Loading),
     ("calibration", CalibrationSettings),
+    ("parallel", Parallel),
 )
 _CASE_KEYS: tuple[str, ...] = ("name", "seed", *(key for key, _ in _SECTIONS), "unchecked")
 _SEED_RULE = _Rule("int", "random seed", lo=0)
@@ -729,7 +762,8 @@ _DEFAULT_SEED = 20230607
 
 @dataclass(frozen=True)
 class Case:
-    """One material: packing, micro-properties, targets, loading and calibration settings.
+    """One material: packing, micro-properties, targets, loading and calibration settings, and
+    the MPI layout of its lab tests.
 
     ``unchecked`` lists plausibility checks (:mod:`fjcal.plausibility`) the case waives, by
     their names (``packing.density``, ``targets.sigma_c``, ...): the escape hatch for a value
@@ -748,6 +782,7 @@ class Case:
     targets: Targets = field(default_factory=Targets)
     loading: Loading = field(default_factory=Loading)
     calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
+    parallel: Parallel = field(default_factory=Parallel)
     unchecked: tuple[str, ...] = field(default=(), compare=False)
     source: Path | None = field(default=None, compare=False)
     given: frozenset[str] = field(default=frozenset(_CASE_KEYS), compare=False)
@@ -987,7 +1022,7 @@ def case_from_dict(data: Mapping[str, Any], source: str | Path | None = None) ->
     ----------
     data
         Mapping with ``name`` (required) and optional ``seed``, ``packing``, ``micro``,
-        ``targets``, ``loading``, ``calibration``.
+        ``targets``, ``loading``, ``calibration``, ``parallel``.
     source
         File the mapping came from, stored in ``Case.source``.
 

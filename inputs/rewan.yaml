@@ -57,6 +57,9 @@ loading:
   triaxial_stages: 5           # n >= 5 confined tests: Table 1
   sigma3_max_ratio: 0.25       # sigma_3max = 25 % of sigma_c: Table 1
   servo_tolerance: 0.01        # relative confining-stress tolerance: fjcal choice
+  fast_factor: 1.0             # triaxial stages: platen speed / the quasi-static one until the first cracks (the fast
+                               # start, doc/formulation.md Sect. 4.3): fjcal choice, 1 = off; 4 saves 6-7 % of a stage
+  fast_crack_fraction: 0.001   # the fast start ends once this share of the flat-joint elements has broken: fjcal choice
 
 calibration:
   tolerance: 0.03              # 3 % acceptance tolerance: Sect. 5.1 (here on the mean of the packings)
@@ -83,3 +86,7 @@ calibration:
     - resolution: 20           # level 2: the case itself (Table 3, Eq 4, Sect. 5.1), on `replicates` packings
       step_strain: 1.1e-8
       tolerance: 0.03
+
+parallel:
+  ranks_per_test: 1            # MPI ranks per lab test (one LAMMPS decomposed over them): fjcal choice;
+                               # K > 1 under mpiexec -n N (N a multiple of K) for big specimens

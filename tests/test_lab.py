@@ -17,6 +17,7 @@ import re
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -481,6 +482,48 @@ def test_platens_follow_the_ramped_loading_speed(ucs_base: UCSResult) -> None:
     # a strain error of step_strain * timestep_factor = 5e-7)
     np.testing.assert_allclose(series["axial_strain"], 2 * u / status["h0"], rtol=1e-9,
                                atol=1e-13)
+
+
+@pytest.mark.lammps
+@pytest.mark.requires_plugin
+def test_fast_start_until_the_first_cracks(packed: Specimen, tmp_path: Path) -> None:
+    """loading.fast_factor = 4 in a triaxial stage: the platens converge at 4 vload (ramped as
+    usual) until fast_crack_fraction of the bonded elements have broken (after the ramp); then
+    the speed falls linearly to vload over ramp_steps, chunk by chunk; a sample every
+    sample_every steps throughout. Platen strain = 2 u / h0 with u summed from that speed
+    profile by hand. The UCS and tension decks and the default stage deck have none of it."""
+    fast = replace(FAST, fast_factor=4.0, fast_crack_fraction=0.002)
+    r = run_triaxial_stage(packed, MICRO, fast, 2.0e6, tmp_path / "fast")
+    assert r.success, r.reason
+    deck = (r.run_dir / "triaxial.lmp").read_text()
+    for test, extra in (("ucs", {}), ("tension", {}), ("triaxial", {"sigma3": 2.0e6})):
+        loading = fast if test != "triaxial" else FAST
+        assert "fast_factor" not in render_deck(test, packed, MICRO, loading, tmp_path, **extra)
+    vload, dt, ramp, n_sample = (_deck_number(deck, n) for n in (
+        "vload", "dt", "ramp_steps", "n_sample"))
+    status = read_status(r.run_dir / "status.yaml")
+    s = read_timeseries(r.run_dir / "timeseries.csv")
+    step, speed = s["step"], s["speed_factor"]
+    k0, kf = status["load_step0"], status["fast_step"]
+    assert np.all(np.diff(step) == n_sample)
+    i_f = int(np.flatnonzero(step == kf)[0])
+    cracks = s["cracks_tensile"] + s["cracks_shear"]
+    need = math.ceil(0.002 * s["bonded_elements"][0])
+    assert kf - k0 >= ramp and cracks[i_f] >= need  # the first sample after the ramp with them
+    assert np.all((cracks[:i_f] < need) | (step[:i_f] - k0 < ramp))
+    assert np.all(speed[: i_f + 2] == 4.0)
+    # after the switch, the speed of the chunk ending at sample i: 4 - 3 (step - kf) / ramp
+    later = step[i_f + 1:]
+    want = np.where(later - n_sample - kf < ramp, 4.0 - 3.0 * (later - n_sample - kf) / ramp,
+                    1.0)
+    np.testing.assert_allclose(speed[i_f + 1:], want, rtol=0, atol=1e-12)
+    assert np.count_nonzero(speed == 1.0) > 10 and np.count_nonzero((speed > 1) & (speed < 4)) > 3
+    # platen displacement: the ramp at 4 vload, then the speed of each chunk
+    k = step - k0
+    u = 4 * vload * dt * np.where(k < ramp, k * (k + 1) / (2 * ramp), k - (ramp - 1) / 2)
+    for i in range(i_f + 1, len(step)):
+        u[i] = u[i - 1] + vload * dt * speed[i] * (step[i] - step[i - 1])
+    np.testing.assert_allclose(s["axial_strain"], 2 * u / status["h0"], rtol=1e-9, atol=1e-13)
 
 
 @pytest.mark.lammps

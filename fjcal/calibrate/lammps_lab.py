@@ -11,8 +11,9 @@ it runs the requested tests on every seed's packing in ``RUN/evals/<key>/<test>`
 per micro-properties, test and seed, so that a test finished before a calibration was killed is
 reused on resume. All tests of one evaluation (the UCS and tension tests and every triaxial
 stage, on every packing) are independent tasks handed to the executor at once, so under
-``mpiexec -n N`` they run side by side on N ranks, each a serial LAMMPS. The tests come from
-:data:`fjcal.lab.TESTS`.
+``mpiexec -n N`` they run side by side on N ranks, each a serial LAMMPS, or on N / K groups of K
+ranks with ``parallel.ranks_per_test = K`` (each test one LAMMPS decomposed over its group:
+:mod:`fjcal.parallel`). The tests come from :data:`fjcal.lab.TESTS`.
 
 The triaxial confining stresses are fixed by the targets: ``n`` stages evenly spaced from 0 to
 ``sigma3_max_ratio * sigma_c`` (target), so they do not depend on the UCS of the same
@@ -21,6 +22,7 @@ evaluation and every stage can start at once.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 from collections.abc import Mapping
@@ -30,7 +32,7 @@ from typing import Any
 
 from fjcal.calibrate.record import evaluation_key
 from fjcal.config import Case, Loading, Micro
-from fjcal.parallel import Executor, SerialExecutor
+from fjcal.parallel import Executor, SerialExecutor, task_comm
 
 __all__ = ["LabNotPreparedError", "LammpsLab", "PackingFailedError", "SpecimenMismatchError"]
 
@@ -54,7 +56,9 @@ class _Task:
     """One lab test as a picklable, pure callable: inputs in, typed result out.
 
     ``kind`` names a test of :data:`fjcal.lab.TESTS`; a task with ``sigma3`` is one stage of
-    that test (the triaxial series runs as independent stages).
+    that test (the triaxial series runs as independent stages). Called with the communicator
+    its LAMMPS runs on (:func:`fjcal.parallel.task_comm` of the executor; ``None``:
+    MPI_COMM_WORLD).
     """
 
     kind: str
@@ -64,9 +68,8 @@ class _Task:
     out_dir: Path
     seed: int
     sigma3: float | None = None
-    serial: bool = False
 
-    def __call__(self, _: object = None) -> Any:
+    def __call__(self, comm: Any = None) -> Any:
         from fjcal.lab import TESTS
         from fjcal.specimen import load_specimen
 
@@ -75,11 +78,6 @@ class _Task:
             log.info("reusing the finished %s test in %s", self.kind, self.out_dir)
             return done
 
-        comm = None
-        if self.serial:
-            from mpi4py import MPI
-
-            comm = MPI.COMM_SELF
         spec = load_specimen(self.specimen_dir)
         test = TESTS[self.kind]
         if self.sigma3 is None:
@@ -106,8 +104,8 @@ class _Task:
         return result if same and result.success else None
 
 
-def _run(task: _Task) -> Any:
-    return task()
+def _run(task: _Task, comm: Any = None) -> Any:
+    return task(comm)
 
 
 @dataclass(frozen=True)
@@ -133,8 +131,21 @@ class _PackTask:
         return str(self.out_dir)
 
 
-def _run_pack(task: _PackTask) -> str:
-    return task()
+def _run_pack(task: _PackTask, comm: Any = None) -> str:
+    """Run ``task`` once per rank group: with several ranks per test (``comm`` of more than one
+    rank) the group's first rank packs (a packing is serial) and tells the others how it went."""
+    if comm is None or comm.Get_size() == 1:
+        return task()
+    error: Exception | None = None
+    if comm.Get_rank() == 0:
+        try:
+            task()
+        except Exception as exc:  # the others raise it too, none waits
+            error = exc
+    error = comm.bcast(error, root=0)
+    if error is not None:
+        raise error
+    return str(task.out_dir)
 
 
 def _cost(task: _Task, sigma3_max: float) -> float:
@@ -223,7 +234,8 @@ class LammpsLab:
             if mismatch:  # raised on every rank, so that none waits for the others
                 raise SpecimenMismatchError(mismatch)
             if missing:
-                self.executor.map(_run_pack, missing, [1.0] * len(missing))
+                pack_one = functools.partial(_run_pack, comm=task_comm(self.executor))
+                self.executor.map(pack_one, missing, [1.0] * len(missing))
             self.executor.barrier()
             for sd in todo:
                 self._specimen_dirs[sd] = self.specimen_path(sd)
@@ -312,7 +324,6 @@ class LammpsLab:
         spec_dirs = {sd: self._prepared(sd).resolve() for sd in seeds}
         values = micro.to_dict()
         evals = (self.out_dir / "evals").resolve()
-        serial = self.executor.size > 1
         stages = self.sigma3_stages() if "triaxial" in tests else ()
         singles = [t for t, spec in TESTS.items() if spec.stage is None and t in tests]
         # one directory per (micro-properties, test, seed): a test finished before a kill is
@@ -321,7 +332,7 @@ class LammpsLab:
         tri_dirs: dict[int, Path] = {}
         for sd in seeds:
             common = {"specimen_dir": spec_dirs[sd], "micro": micro,
-                      "loading": self.case.loading, "seed": sd, "serial": serial}
+                      "loading": self.case.loading, "seed": sd}
             for test in singles:
                 out_dir = evals / evaluation_key(values, (test,), sd) / test
                 tasks.append(((test, sd), _Task(kind=test, out_dir=out_dir, **common)))
@@ -330,11 +341,12 @@ class LammpsLab:
                 tasks.append(((f"stage{k}", sd), _Task(
                     kind="triaxial", sigma3=s3, out_dir=tri_dirs[sd] / f"stage{k:02d}",
                     **common)))
-        log.debug("evaluation %s: %d tasks on %d rank(s)",
+        log.debug("evaluation %s: %d tasks on %d rank(s), %d per test",
                   evaluation_key(values, tests, seeds[0] if len(seeds) == 1 else list(seeds)),
-                  len(tasks), self.executor.size)
+                  len(tasks), self.executor.size, getattr(self.executor, "ranks_per_task", 1))
         costs = [_cost(task, stages[-1] if stages else 0.0) for _, task in tasks]
-        done = self.executor.map(_run, [task for _, task in tasks], costs)
+        run = functools.partial(_run, comm=task_comm(self.executor))
+        done = self.executor.map(run, [task for _, task in tasks], costs)
         by_name = dict(zip((name for name, _ in tasks), done))
         out: dict[str, list[Any]] = {t: [by_name[(t, sd)] for sd in seeds] for t in singles}
         if stages:
