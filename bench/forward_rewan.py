@@ -180,6 +180,7 @@ def _settings(args: argparse.Namespace, base: Case, readings: Sequence[float]) -
         "seeds": [packing_seed(base.seed, k) for k in range(args.packings)],
         "micro": base.micro.to_dict(),
         "rate_check": bool(args.rate_check),
+        "tests": list(_tests(args)),
     }
 
 
@@ -189,7 +190,9 @@ def _check_settings(out: Path, settings: Mapping[str, Any]) -> None:
     if path.is_file():
         before = json.loads(path.read_text())
         same = {k: before.get(k) == v for k, v in settings.items()}
-        grown = all(same[k] for k in same if k not in ("seeds", "readings", "rate_check"))
+        grown = all(
+            same[k] for k in same if k not in ("seeds", "readings", "rate_check", "tests")
+        )
         if not grown:
             diff = ", ".join(
                 f"{k}: {before.get(k)!r} there, {settings[k]!r} now"
@@ -220,7 +223,24 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         action="store_true",
         help="also run the UCS and tension tests of packing 0 at half the rate",
     )
+    parser.add_argument(
+        "--tests",
+        default="ucs,tension,triaxial",
+        help="comma-separated tests to run (e.g. ucs,tension first, the triaxial series in a "
+        "second run into the same --out, which reuses them)",
+    )
     return parser.parse_args(argv)
+
+
+def _tests(args: argparse.Namespace) -> tuple[str, ...]:
+    """The tests to run, in the lab's order; CaseError for an unknown name."""
+    wanted = [t.strip() for t in args.tests.split(",") if t.strip()]
+    allowed = ("ucs", "tension", "triaxial")
+    bad = [t for t in wanted if t not in allowed]
+    if bad or not wanted:
+        raise CaseError(f"--tests = {args.tests!r}: must be a comma-separated subset of "
+                        f"{', '.join(allowed)}")
+    return tuple(t for t in allowed if t in wanted)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -278,8 +298,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             case = cases[(lam, k)]
             lab = LammpsLab(case, run_dir(lam, k), executor=executor, resume=True)
             lab.prepare()
-            results = {t: r[0] for t, r in lab.run(case.micro, ("ucs", "tension",
-                                                               "triaxial")).items()}
+            results = {t: r[0] for t, r in lab.run(case.micro, _tests(args)).items()}
             info = infos[(lam, k)]
             row = {
                 "packing": k,
