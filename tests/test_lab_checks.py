@@ -314,7 +314,7 @@ def calibrated(tmp_path_factory) -> dict:
     lab = LammpsLab(case, run)
     lab.prepare()
     micro = case.micro.replace(kratio=2.2, coh=17.5e6)
-    final = lab.run(micro, ("ucs",))["ucs"]
+    final = lab.run(micro, ("ucs",))["ucs"][0]  # one result per packing seed
     dump_micro(micro, run / "micro.yaml")
     if not (run / "case.yaml").is_file():  # the calibration writes it (branch ens)
         (run / "case.yaml").write_text(yaml.safe_dump(case.to_dict(), sort_keys=False))
