@@ -29,9 +29,9 @@ from fjcal.specimen import (
     VESSEL_FILE,
     JointSet,
     Walls,
-    _box,
     write_data_file,
 )
+from fjcal.specimen.files import _box
 
 p = argparse.ArgumentParser()
 p.add_argument("template", type=Path)

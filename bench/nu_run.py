@@ -136,18 +136,28 @@ def main(argv: list[str] | None = None) -> int:
                              f"sample_every {loading.sample_every}")
 
     original = deck_mod.render_template
+    calls = []
 
     def patched(test: str, context):  # type: ignore[no-untyped-def]
+        calls.append(test)
         return patch_deck(original(test, context), test, dump_every=args.dump_every,
                           joint_every=args.joint_every, variants=variants)
 
-    deck_mod.render_template = patched
+    # every module that holds its own reference to the renderer (fjcal.lab.run renders the decks)
+    import fjcal.lab.registry as registry_mod
+    import fjcal.lab.run as run_mod
+
+    for mod in (deck_mod, run_mod, registry_mod):
+        mod.render_template = patched
     params = {}
     if args.seating and args.test == "ucs":
         params["seating_stress"] = args.seating
     run = lab.run_ucs if args.test == "ucs" else lab.run_tension
     args.out.mkdir(parents=True, exist_ok=True)
     result = run(spec, micro, loading, args.out, **params)
+    if not calls:
+        raise SystemExit("the deck patch was never applied (the renderer moved?): the variants "
+                         "and dumps asked for are not in this run")
     info = {"specimen": str(args.specimen.resolve()), "case": str(args.case.resolve()),
             "variants": list(variants), "rmul": spec.packing.rmul, "micro": micro.to_dict(),
             "loading": loading.to_dict(), "seating": args.seating, "dump_every": args.dump_every,
