@@ -23,7 +23,8 @@ TARGETS = Targets()  # Rewan, Table 4 (already downgraded)
 T = TARGETS.effective()
 
 
-_STUB_MACRO = {"ucs": ("E", "nu", "sigma_c"), "tension": ("sigma_t",), "triaxial": ("phi",)}
+# as fjcal.lab.results: nu is not in UCSResult.MACRO (an impossible one is dropped, the test stands)
+_STUB_MACRO = {"ucs": ("E", "sigma_c"), "tension": ("sigma_t",), "triaxial": ("phi",)}
 
 
 @dataclass(frozen=True)
@@ -63,14 +64,15 @@ class SyntheticRock:
     crack path that changes with a bond strength): a standard normal drawn from a hash of
     (seed, property, micro-properties). Both default to 0 (every packing gives the analytic
     values). ``fail_on`` fails that test after ``fail_after`` calls (on the packing of
-    ``fail_seed`` only, when given).
+    ``fail_seed`` only, when given). ``nu_valid_below``: at a kn/ks ratio at or above it the
+    UCS succeeds without a Poisson's ratio (dropped as impossible, as fjcal.lab does).
     """
 
     def __init__(self, a: float = 0.8, c: float = 1.48, fail_on: str | None = None,
                  fail_after: int = 0, raise_on_call: int | None = None,
                  scatter: Mapping[int, Mapping[str, float]] | None = None,
                  noise: float = 0.0, interrupt_on_call: int | None = None,
-                 fail_seed: int | None = None) -> None:
+                 fail_seed: int | None = None, nu_valid_below: float | None = None) -> None:
         self.a, self.c = a, c
         self.calls: list[tuple[Micro, tuple[str, ...]]] = []
         self.seeds_seen: list[tuple[int, ...]] = []
@@ -79,6 +81,7 @@ class SyntheticRock:
         self.interrupt_on_call = interrupt_on_call
         self.scatter = {int(k): dict(v) for k, v in (scatter or {}).items()}
         self.noise = noise
+        self.nu_valid_below = nu_valid_below
 
     def macro(self, m: Micro) -> dict[str, float]:
         r = m.coh / m.ten
@@ -123,7 +126,10 @@ class SyntheticRock:
                         and self.fail_seed in (None, seed)):
                     res = StubResult(t, success=False, reason="unstable: kinetic energy blew up")
                 elif t == "ucs":
-                    res = StubResult(t, E=d["E"], nu=d["nu"], sigma_c=d["sigma_c"],
+                    nu = d["nu"]
+                    if self.nu_valid_below is not None and micro.kratio >= self.nu_valid_below:
+                        nu = math.nan
+                    res = StubResult(t, E=d["E"], nu=nu, sigma_c=d["sigma_c"],
                                      sigma_ci=0.46 * d["sigma_c"], sigma_cd=0.83 * d["sigma_c"])
                 elif t == "tension":
                     res = StubResult(t, sigma_t=d["sigma_t"])

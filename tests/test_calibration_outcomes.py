@@ -279,3 +279,44 @@ def test_record_paths_are_relative_to_the_run_directory(tmp_path):
     e = read_record(tmp_path / "record.jsonl")[0]
     assert e["run_dir"] == "evals/ucs/7"
     assert e["results"]["ucs"]["replicates"][1]["run_dir"] == "evals/ucs/8"
+
+
+# ------------------------------------------------------------------------ an impossible nu
+
+
+class _NuDroppedOnce(SyntheticRock):
+    """The stub, but the UCS at the second kn/ks value tried (its first step) succeeds without
+    a Poisson's ratio, as fjcal.lab drops an impossible one (the README main job's case: the
+    secant's first kn/ks step at a low tensile strength gave nu = 1.1)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.dropped: list[float] = []
+
+    def run(self, micro, tests, seeds=(7,)):
+        out = super().run(micro, tests, seeds)
+        kratios = []
+        for m, _ in self.calls:
+            if m.kratio not in kratios:
+                kratios.append(m.kratio)
+        if "ucs" in out and len(kratios) == 2 and micro.kratio == kratios[1] and not self.dropped:
+            self.dropped.append(micro.kratio)
+            out["ucs"] = [replace(r, nu=math.nan) for r in out["ucs"]]
+        return out
+
+
+@pytest.mark.parametrize("method", ["bisect", "secant"])
+def test_an_impossible_nu_is_a_rejected_point_not_the_end(tmp_path, method):
+    """A UCS that ran but whose nu was dropped as impossible does not stop the calibration
+    (it did: 'no nu in the results; solver cannot continue'): the kn/ks search rejects that
+    point, steps back inside, and the calibration converges; the rejected point is in the
+    record as an evaluation without nu and never becomes the reported micro-properties."""
+    rock = _NuDroppedOnce()
+    result = calibrate(make_case(), rock, tmp_path, method=method)
+    assert rock.dropped, "the stub never dropped a nu: the test tests nothing"
+    assert result.converged, result.message
+    assert result.micro.kratio != rock.dropped[0]
+    lines = read_record(tmp_path / "record.jsonl")
+    hit = [ln for ln in lines if ln["micro"]["kratio"] == rock.dropped[0] and "ucs" in ln["tests"]]
+    assert hit and all("nu" not in ln["macro"] for ln in hit[:1])
+    _assert_one_evaluation_at_the_micro(rock, tmp_path)

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import pytest
 
-from fjcal.calibrate.solvers import METHODS, RootResult, SolverError, make_solver
+from fjcal.calibrate.solvers import MAX_REJECTS, METHODS, RootResult, SolverError, make_solver
 
 TOL = 0.03
 LEARN = "learn"  # direction: inferred from the data
@@ -381,3 +381,44 @@ def test_step_rules_on_a_hand_made_bracket():
     # the fallback for a repeated point: bisection's arithmetic, the others' geometric midpoint
     assert RULES["bisect"]().fallback(bracket()) == 0.75
     assert RULES["secant"]().fallback(bracket()) == pytest.approx(math.sqrt(0.5))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_rejected_point_ends_the_range_and_the_search_goes_on_inside(method):
+    """The lab ran but the property is not measurable (a UCS whose nu is dropped as impossible,
+    here for x >= 6): e(x) = 0.01 x^3 - 0.85 (root 0.85^(1/3) * 100^(1/3) = 4.397). Every
+    method's opening step from x = 1 lands at 6.25; the rejection moves the range's upper end
+    there and the next steps at or beyond it become the point halfway in ln x from the
+    nearest evaluated point (2.5 first: sqrt(1 * 6.25)); the search converges inside, and
+    never asks for 6.25 or more again."""
+    root = (0.85 / 0.01) ** (1.0 / 3.0)
+    s = make_solver(method, 1.0, direction=LEARN, tol=0.01, max_iterations=20)
+    asked = []
+    while not s.done:
+        x = s.ask()
+        asked.append(x)
+        if x >= 6.0:
+            s.reject(x, "no valid nu")
+        else:
+            s.tell(x, 0.01 * x**3 - 0.85)
+    r = s.result()
+    assert asked[1] == pytest.approx(6.25) and asked[2] == pytest.approx(2.5)
+    assert sum(x >= 6.0 for x in asked) == 1
+    assert r.converged and abs(0.01 * r.root**3 - 0.85) <= 0.01
+    assert r.root == pytest.approx(root, rel=0.01)
+    assert math.isnan(r.history[1][1]) and r.iterations == len(asked)
+    assert any("rejected (no valid nu)" in n for n in r.notes)
+
+
+def test_rejections_stop_the_search_when_nothing_is_valid():
+    """A rejection before any successful point, or MAX_REJECTS in a row, stops with 'failed'."""
+    s = make_solver("secant", 1.0, direction=LEARN)
+    s.reject(s.ask(), "no valid nu")
+    assert s.done and s.result().flag == "failed" and "no valid nu" in s.result().message
+    s = make_solver("secant", 1.0, direction=LEARN, max_iterations=20)
+    s.tell(s.ask(), -0.5)
+    for _ in range(MAX_REJECTS):
+        assert not s.done
+        s.reject(s.ask(), "no valid nu")
+    r = s.result()
+    assert r.flag == "failed" and r.root == 1.0 and r.iterations == 1 + MAX_REJECTS

@@ -258,9 +258,13 @@ class Calibrator:
             self.micro = micro
             ev = self.evaluate(micro, tests or spec.tests)
             value = ev.macro.get(spec.macro_name)
-            if ev.success and value is not None:
+            if ev.success and value is not None and math.isfinite(value):
                 error = value / target - 1.0
                 solver.tell(x, error, se=self.relative_se(ev, spec.macro_name, target))
+            elif ev.success:  # the tests ran, the property is not measurable at this point
+                error = math.nan
+                solver.reject(x, f"the tests ran but gave no valid {spec.macro_name} (e.g. a "
+                              "value outside its physical range, dropped as impossible)")
             else:
                 error = math.nan
                 solver.fail(x, ev.reason or f"no {spec.macro_name} in the results")

@@ -121,6 +121,7 @@ FLAGS: tuple[Flag, ...] = ("converged", "maxiter", "failed", "no_root", "stalled
 
 _DEFAULTS = CalibrationSettings()
 _SPAN = 1.0e3  # default admissible range: [x1 / _SPAN, x1 * _SPAN]
+MAX_REJECTS = 3  # rejections in a row (RootSolver.reject) before a search stops as failed
 
 
 class SolverError(ValueError):
@@ -247,6 +248,8 @@ class RootSolver:
         self._message = ""
         self._next: float | None = x1
         self._asked: float | None = None
+        self._reject_lo: float | None = None  # the nearest rejected points (see reject())
+        self._reject_hi: float | None = None
 
     # ------------------------------------------------------------------ public interface
 
@@ -371,11 +374,78 @@ class RootSolver:
         elif nxt is not None and (why := self._unresolvable(nxt)) is not None:
             self._finish("noise_limited", why)
         else:
-            self._next = nxt
+            self._next = self._inside_valid(nxt)
+
+    def _inside_valid(self, x: float | None) -> float | None:
+        """``x``, or, when it lies at or beyond a rejected point (:meth:`reject`), the point
+        halfway (in ln x) from the nearest evaluated point on the valid side to the rejected
+        one."""
+        if x is None:
+            return None
+        xs = [q.x for q in self._b.points]
+        if self._reject_hi is not None and x >= self._reject_hi:
+            inner = max((v for v in xs if v < self._reject_hi), default=None)
+            if inner is not None:
+                return math.sqrt(inner * self._reject_hi)
+        if self._reject_lo is not None and x <= self._reject_lo:
+            inner = min((v for v in xs if v > self._reject_lo), default=None)
+            if inner is not None:
+                return math.sqrt(inner * self._reject_lo)
+        return x
 
     def fail(self, x: float, reason: str) -> None:
         """Report that the evaluation at the asked ``x`` failed (flag ``"failed"``)."""
         self.tell(x, math.nan, reason=reason)
+
+    def reject(self, x: float, reason: str) -> None:
+        """Report that the lab ran at the asked ``x`` but its macro-property cannot be measured
+        there (e.g. a Poisson's ratio outside the physical range): the admissible range ends
+        before ``x``.
+
+        The range's bound on that side of the best point moves to ``x``, and from now on a
+        step to ``x`` or beyond becomes the point halfway (in ln x) from the nearest evaluated
+        point to ``x``, so the search goes on inside the range where the property exists. Without a successful point yet, or after
+        :data:`MAX_REJECTS` rejections in a row, the search stops with flag ``"failed"``; the
+        rejection counts as an evaluation (``max_iterations``).
+        """
+        if self.done or self._asked is None or not math.isclose(
+            float(x), self._asked, rel_tol=1e-9, abs_tol=0.0
+        ):
+            self.tell(x, math.nan, reason=reason)  # raises the usual errors
+            return
+        points = self._b.points
+        run = 0
+        for _, e in reversed(self._history):
+            if math.isfinite(e):
+                break
+            run += 1
+        if not points or run + 1 >= MAX_REJECTS:
+            self.tell(x, math.nan, reason=reason)
+            return
+        x = self._asked
+        self._asked = None
+        self._next = None
+        self._history.append((x, math.nan))
+        n = len(self._history)
+        best = self._b.best()
+        if n >= self._max_iterations:
+            self._finish(
+                "maxiter",
+                f"not converged after {n} evaluations (max_iterations; the last: {reason}); best "
+                f"x={fmt(best.x)} with error {best.e:+.3%} (tolerance {self._tol:.3%})",
+            )
+            return
+        if x > best.x:
+            self._reject_hi = x if self._reject_hi is None else min(self._reject_hi, x)
+            self._b.upper = min(self._b.upper, x)
+        else:
+            self._reject_lo = x if self._reject_lo is None else max(self._reject_lo, x)
+            self._b.lower = max(self._b.lower, x)
+        self._next = self._inside_valid(x)
+        self._note(
+            f"x={fmt(x)} rejected ({reason}): the range ends there; next x={fmt(self._next)}, "
+            f"halfway from the best x={fmt(best.x)}"
+        )
 
     def result(self) -> RootResult:
         """The outcome of the search.
