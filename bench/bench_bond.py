@@ -91,7 +91,7 @@ def write_data(path: Path, xy: np.ndarray, radius: np.ndarray, pairs) -> None:
         "Atoms # bpm/sphere",
         "",
     ]
-    for k, ((x, y), r) in enumerate(zip(xy, radius), start=1):
+    for k, ((x, y), r) in enumerate(zip(xy, radius, strict=True), start=1):
         density3 = DENSITY * np.pi * r * r / (4.0 / 3.0 * np.pi * r**3)  # mass = rho pi r^2 t
         lines.append(f"{k} 1 1 {2 * r:.12g} {density3:.12g} {x:.12g} {y:.12g} 0")
     lines += ["", "Bonds", ""]

@@ -43,9 +43,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fjcal.config import Case, Loading, load_case  # noqa: E402
-from fjcal.lab import TensionResult, UCSResult, run_tension, run_ucs  # noqa: E402
-from fjcal.specimen import Specimen, load_specimen, pack  # noqa: E402
+import contextlib
+
+from fjcal.config import Case, Loading, load_case
+from fjcal.lab import TensionResult, UCSResult, run_tension, run_ucs
+from fjcal.specimen import Specimen, load_specimen, pack
 
 log = logging.getLogger("bench.ucs")
 
@@ -93,10 +95,8 @@ def read_timing(log_file: Path) -> Timing:
         m = _SECTION_RE.match(line)
         if m:
             # "Section | min time | avg time | max time | ..." (Other: avg only, same column)
-            try:
+            with contextlib.suppress(ValueError):
                 sections[m.group(1)] += float(line.split("|")[2])
-            except ValueError:
-                pass
     return Timing(loop=loop, steps=steps, runs=runs, sections=sections)
 
 
@@ -147,14 +147,14 @@ def timing_report(run: Run) -> list[str]:
     total = sum(t.sections.values()) or math.nan
     lines = [
         f"{result.test}: {'ok' if result.success else 'FAILED: ' + result.reason}",
-        f"  wall time        {wall:9.1f} s   ({wall / 60.0:.2f} min; CPU time of this process "
-        f"{run.cpu:.1f} s)",
-        f"  steps            {result.steps:9d}   (dt = {result.dt:.4g} s = "
-        f"{result.dt / result.t_crit:.3g} t_crit)",
-        f"  per step         {1e3 * wall / steps:9.4f} ms (wall) / "
-        f"{1e3 * t.loop / max(t.steps, 1):.4f} ms (LAMMPS loop)",
-        f"  between runs     {wall - t.loop:9.1f} s   ({t.runs} runs: deck commands, samples, "
-        f"set-up and final dumps)",
+        (f"  wall time        {wall:9.1f} s   ({wall / 60.0:.2f} min; CPU time of this process "
+        f"{run.cpu:.1f} s)"),
+        (f"  steps            {result.steps:9d}   (dt = {result.dt:.4g} s = "
+        f"{result.dt / result.t_crit:.3g} t_crit)"),
+        (f"  per step         {1e3 * wall / steps:9.4f} ms (wall) / "
+        f"{1e3 * t.loop / max(t.steps, 1):.4f} ms (LAMMPS loop)"),
+        (f"  between runs     {wall - t.loop:9.1f} s   ({t.runs} runs: deck commands, samples, "
+        f"set-up and final dumps)"),
         "  timer breakdown (sum over the runs):" if timed else "  (no timer breakdown)",
     ]
     for name in SECTIONS if timed else ():
@@ -183,8 +183,8 @@ def rate_report(base: Sequence[Run], half: Sequence[Run]) -> list[str]:
     """Lines: each macro-property at the rate and at half the rate (means over the samples,
     the runs at slightly different timestep factors), the relative change of the means."""
     n = max(len([r for r in base if r.result.test == "ucs"]), 1)
-    lines = [f"rate check (halved loading rate, {n} sample(s) per rate; target: every change "
-             f"< 2 %):"]
+    lines = [(f"rate check (halved loading rate, {n} sample(s) per rate; target: every change "
+             f"< 2 %):")]
     worst = 0.0
     for test, names in (("ucs", ("E", "nu", "sigma_c")), ("tension", ("sigma_t",))):
         a_runs = [r.result for r in base if r.result.test == test]
@@ -272,9 +272,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec = cached_specimen(case, args.cache, args.fresh)
     runs = args.cache / "runs"
     out: list[str] = [
-        f"case {case.name} ({args.case}): {spec.n_particles} discs, {spec.n_joints} joints, "
+        (f"case {case.name} ({args.case}): {spec.n_particles} discs, {spec.n_joints} joints, "
         f"step_strain {loading.step_strain:.3g}, timestep_factor {loading.timestep_factor:g}, "
-        f"sample_every {loading.sample_every}, fast_factor {loading.fast_factor}"
+        f"sample_every {loading.sample_every}, fast_factor {loading.fast_factor}")
     ]
 
     timing = not args.no_timing

@@ -28,9 +28,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fjcal.calibrate import METHODS, calibrate  # noqa: E402
-from fjcal.calibrate.lammps_lab import LammpsLab  # noqa: E402
-from fjcal.config import load_case, load_micro  # noqa: E402
+from fjcal.calibrate import METHODS, calibrate
+from fjcal.calibrate.lammps_lab import LammpsLab
+from fjcal.config import load_case, load_micro
 
 log = logging.getLogger("bench.methods")
 
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         ratio_e = s["iterations"] / ref["iterations"] if ref else float("nan")
         ratio_t = s["wall_time"] / ref["wall_time"] if ref else float("nan")
         errs = " ".join(f"{k} {100 * s['errors'][k]:+.2f}" for k in KEYS if k in s["errors"])
-        print(f"{method:9s} {str(s['converged']):5s} {s['iterations']:5d} {passes:6d} "
+        print(f"{method:9s} {s['converged']!s:5s} {s['iterations']:5d} {passes:6d} "
               f"{s['wall_time']:7.0f} {s['elapsed']:9.0f} {ratio_e:12.2f} {ratio_t:10.2f}  {errs}")
     return 0
 

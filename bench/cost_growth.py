@@ -51,7 +51,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fjcal.config import Case, Loading, load_case  # noqa: E402
+from fjcal.config import Case, Loading, load_case
 
 log = logging.getLogger("bench.cost")
 
@@ -211,8 +211,8 @@ def print_rates(rows: Sequence[dict[str, Any]], tolerance: float) -> list[str]:
     by_r: dict[int, list[dict[str, Any]]] = {}
     for row in rows:
         by_r.setdefault(row["resolution"], []).append(row)
-    for res, rs in by_r.items():
-        rs = sorted(rs, key=lambda r: -r["step_strain"])
+    for res, unsorted in by_r.items():
+        rs = sorted(unsorted, key=lambda r: -r["step_strain"])
         quasi = None
         for j, row in enumerate(rs):
             ok = [x for x in row["runs"] if x["success"]]
@@ -222,7 +222,7 @@ def print_rates(rows: Sequence[dict[str, Any]], tolerance: float) -> list[str]:
             change = ""
             if j + 1 < len(rs):
                 nxt = rs[j + 1]["runs"]
-                pairs = [(a["sigma_c"], b["sigma_c"]) for a, b in zip(row["runs"], nxt)
+                pairs = [(a["sigma_c"], b["sigma_c"]) for a, b in zip(row["runs"], nxt, strict=False)
                          if a["success"] and b["success"]]
                 d = [(b - a) / a for a, b in pairs]
                 dm, dsd = _mean_sd(d)

@@ -32,7 +32,6 @@ import argparse
 import json
 import logging
 import math
-import os
 import statistics
 import sys
 import time
@@ -281,7 +280,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _Pack(c.packing, run_dir(lam, k) / "specimen", c.seed, c.micro)
         for (lam, k), c in cases.items()
     ]
-    infos = dict(zip(cases, executor.map(_run, packs)))
+    infos = dict(zip(cases, executor.map(_run, packs), strict=True))
     records: dict[str, list[dict[str, Any]]] = {}
     summary: dict[str, dict[str, dict[str, float]]] = {}
     report: dict[str, Any] = {"settings": settings, "table4": TABLE4, "ranks": executor.size}
@@ -362,7 +361,7 @@ def _half_rate(
     where = directory / "half-rate"
     if executor.is_root and not (where / "specimen").exists():
         where.mkdir(parents=True, exist_ok=True)
-        os.symlink(directory / "specimen", where / "specimen")  # the same specimen
+        (where / "specimen").symlink_to(directory / "specimen")  # the same specimen
     executor.barrier()
     lab = LammpsLab(half, where, executor=executor, resume=True)
     lab.prepare()

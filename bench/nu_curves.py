@@ -38,7 +38,7 @@ for arg in sys.argv[3:]:
         if m.sum() >= 4:
             mids.append(0.5 * (lo + hi))
             nus.append(-np.polyfit(ea[m], el[m], 1)[0])
-    print(label, f"{nus[0]:.4f}" if nus else "", " ".join(f"{m:.3f}:{n:.3f}" for m, n in zip(mids, nus)))
+    print(label, f"{nus[0]:.4f}" if nus else "", " ".join(f"{m:.3f}:{n:.3f}" for m, n in zip(mids, nus, strict=True)))
     a1.plot(mids, nus, "o-", ms=3, label=label)
     c = (s["cracks_tensile"] + s["cracks_shear"])[: ipk + 1]
     a2.semilogy(f, np.maximum(c, 0.5), label=label)

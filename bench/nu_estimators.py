@@ -74,7 +74,7 @@ def _frames(path: Path, count_item: str, data_item: str) -> tuple[list[int], lis
     steps: list[int] = []
     blocks: list[str] = []
     n = 0
-    with open(path) as fh:
+    with Path(path).open() as fh:
         while True:
             line = fh.readline()
             if not line:
@@ -254,7 +254,7 @@ def analyse_ucs(run: Path, *, peak: float | None = None, d_avg: float | None = N
     ramp = ramp_end_index(steps, status, deck_ramp_steps(run))
     out["ramp_end_sample"] = ramp
     out["ramp_end_fraction"] = float((sa[min(ramp, len(sa) - 1)] - sa[0])
-                                     / ((peak if peak else sa.max()) - sa[0]))
+                                     / ((peak or sa.max()) - sa[0]))
     out["series"] = {"nu": all_windows(ser["axial_strain_region"], ser["lateral_strain"], sa,
                                        ramp_end=ramp, peak=peak),
                      "nu_platen_axial": all_windows(ser["axial_strain"], ser["lateral_strain"],

@@ -22,8 +22,8 @@ for arg in sys.argv[3:]:
     sa = s["axial_stress"] / 1e6
     ipk = int(np.argmax(sa))
     n = min(len(sa), int(ipk * 1.15) + 1)
-    l, = ax[0].plot(1e3 * s["axial_strain"][:n], sa[:n], lw=0.8, label=label or run)
-    ax[0].plot(1e3 * s["lateral_strain"][:n], sa[:n], lw=0.8, color=l.get_color(), ls="--")
+    line, = ax[0].plot(1e3 * s["axial_strain"][:n], sa[:n], lw=0.8, label=label or run)
+    ax[0].plot(1e3 * s["lateral_strain"][:n], sa[:n], lw=0.8, color=line.get_color(), ls="--")
     ax[1].plot(1e3 * s["volumetric_strain"][: ipk + 1], sa[: ipk + 1] / sa[ipk], lw=0.8)
     ax[2].plot(sa[: ipk + 1] / sa[ipk], (s["cracks_tensile"] + s["cracks_shear"])[: ipk + 1], lw=0.8)
 ax[0].set_xlabel("axial (solid) / lateral (dashed) strain x 1e3"); ax[0].set_ylabel("axial stress (MPa)")

@@ -50,6 +50,7 @@ ax.set_xlabel("kn/ks (kappa*)"); ax.set_ylabel("elastic nu (box80, 5-20 % of pea
 ax.set_title("R = 10, 1 packing (seed 20230607), lambda 0.58, rate 1.1e-8, no breakage", fontsize=8)
 ax.grid(alpha=0.3); ax.legend(fontsize=7)
 fig.tight_layout(); fig.savefig(out, dpi=130)
-for k, a, b in zip(ks, free, frz):
-    print(f"kappa {k}: free {a:.4f} frozen {b:.4f} affine-box {np.interp(k, kk, aff_box):.4f} iso {(k-1)/(3*k+1):.4f}")
+for k, a, b in zip(ks, free, frz, strict=True):
+    print(f"kappa {k}: free {a:.4f} frozen {b:.4f} affine-box {np.interp(k, kk, aff_box):.4f} "
+          f"iso {(k-1)/(3*k+1):.4f}")
 print("lattice", lat)

@@ -1,9 +1,10 @@
-"""Figure: per-packing values of the nu estimators and sigma_ci detectors (bench/nu_scatter.py JSON).
+"""Figure: the per-packing nu estimators and sigma_ci detectors (JSON of bench/nu_scatter.py).
 
     python bench/nu_fig_scatter.py SCATTER.json OUT_PREFIX "title"
 """
 import json
 import sys
+from pathlib import Path
 
 import matplotlib
 
@@ -11,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-with open(sys.argv[1]) as fh:
+with Path(sys.argv[1]).open() as fh:
     d = json.load(fh)
 prefix, title = sys.argv[2], sys.argv[3]
 est = d["estimators"]

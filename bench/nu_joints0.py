@@ -19,7 +19,7 @@ diag = json.loads((run / "diag.json").read_text())
 micro = diag["micro"]
 spec = Path(diag["specimen"])
 ref = np.loadtxt(run / "ref_all.dump", skiprows=9)
-r = dict(zip(ref[:, 0].astype(int), ref[:, 3]))
+r = dict(zip(ref[:, 0].astype(int), ref[:, 3], strict=True))
 txt = (run / "joints0.dump").read_text().split("ITEM: ENTRIES")[-1].split("\n", 1)[1]
 j = np.array(txt.split(), dtype=float).reshape(-1, 10)
 ri = np.array([r[int(a)] for a in j[:, 0]]); rj = np.array([r[int(b)] for b in j[:, 1]])

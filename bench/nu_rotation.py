@@ -20,7 +20,7 @@ for arg in sys.argv[1:]:
     diag = json.loads((run / "diag.json").read_text())
     micro, lam = diag["micro"], diag["rmul"]
     ref = np.loadtxt(run / "ref_all.dump", skiprows=9)
-    rad = dict(zip(ref[:, 0].astype(int), ref[:, 3]))
+    rad = dict(zip(ref[:, 0].astype(int), ref[:, 3], strict=True))
     steps, frames = read_local_dump(run / "jtraj.dump")
     s = read_series(run / "timeseries.csv")
     j, st = frames[-1], steps[-1]
@@ -35,6 +35,7 @@ for arg in sys.argv[1:]:
         (0.5 * j[ok, 5] ** 2 / Kb[ok]).sum()
     tot = en + es + eb
     th = j[ok, 7]
-    print(f"{run.name}: step {st} axial strain {ea:.3e}: rms theta_b / eps_a {np.sqrt((th**2).mean()) / ea:.3f}; "
+    print(f"{run.name}: step {st} axial strain {ea:.3e}: "
+          f"rms theta_b / eps_a {np.sqrt((th**2).mean()) / ea:.3f}; "
           f"energy shares normal {en / tot:.3f} shear {es / tot:.3f} bending {eb / tot:.3f}; "
           f"rms us / (eps_a d) {np.sqrt((j[ok, 8] ** 2).mean()) / ea / (ri + rj)[ok].mean():.3f}")

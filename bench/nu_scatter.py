@@ -102,8 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     ref = np.array(est["series.o050"])
     print("\nnu estimators (same runs): mean, sd, cv %, N(3 %), N(1.5 %), sd of difference "
           "from series.o050, cov with it / its var")
-    for q, v in est.items():
-        v = np.array(v)
+    for q, values in est.items():
+        v = np.array(values)
         s = summary(v)
         both = np.isfinite(v) & np.isfinite(ref)
         diff_sd = float(np.std(v[both] - ref[both], ddof=1)) if both.sum() > 2 else math.nan

@@ -1,4 +1,4 @@
-"""Does the specimen width matter? UCS and direct tension at one resolution, several widths and seeds.
+"""Does the specimen width matter? UCS and direct tension at one resolution, widths and seeds.
 
 The paper gives no specimen width (Table 3 fixes H/W = 2 and R = W/D_avg). At a fixed R the
 flat-joint model has no length scale of its own (stiffnesses and strengths are per unit
@@ -30,8 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fjcal.config import load_case, load_micro  # noqa: E402
-from fjcal.parallel import get_executor  # noqa: E402
+from fjcal.config import load_case, load_micro
+from fjcal.parallel import get_executor
 
 log = logging.getLogger("bench.size")
 PROPS = ("E", "nu", "sigma_c", "sigma_t")
@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
     rows: dict[str, dict] = {}
-    for (w, seed), res in zip(index, results):
+    for (w, seed), res in zip(index, results, strict=True):
         row = rows.setdefault(f"{w:g}/{seed}", {"width": w, "seed": seed})
         if not res["success"]:
             row["failed"] = res["reason"]

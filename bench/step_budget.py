@@ -49,7 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from fjcal.config import Case, Loading, load_case  # noqa: E402
+from fjcal.config import Case, Loading, load_case
 
 log = logging.getLogger("bench.budget")
 
@@ -107,7 +107,7 @@ def split_runs(runs: RunLog, bounds: Mapping[str, tuple[int, int]]) -> dict[str,
     """Steps, loop seconds and runs per phase (a run straddling a boundary is split by steps)."""
     out = {name: {"steps": 0.0, "loop": 0.0, "runs": 0.0} for name in bounds}
     start = 0
-    for n, t, end in zip(runs.steps, runs.loop, runs.end_steps):
+    for n, t, end in zip(runs.steps, runs.loop, runs.end_steps, strict=True):
         for name, (a, b) in bounds.items():
             lo, hi = max(a, start), min(b, end)
             if n > 0 and hi > lo:

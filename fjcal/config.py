@@ -134,11 +134,9 @@ class _Rule:
 
     def in_range(self, x: float) -> bool:
         """True when ``x`` lies within the bounds."""
-        if self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo):
-            return False
-        if self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi):
-            return False
-        return True
+        below = self.lo is not None and (x <= self.lo if self.lo_open else x < self.lo)
+        above = self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi)
+        return not (below or above)
 
 
 _SHOW_MAX = 120  # characters of a value an error message shows
@@ -994,7 +992,7 @@ def _read_yaml(path: str | Path) -> tuple[Path, Any]:
             raise CaseError(f"{file}: {size} bytes is too large for a case or micro file "
                             f"(at most {_MAX_FILE_BYTES} bytes; is it the right file?)")
         with file.open(encoding="utf-8") as stream:  # a named stream: marks cite the file
-            data = yaml.load(stream, Loader=_StrictLoader)  # noqa: S506 - SafeLoader subclass
+            data = yaml.load(stream, Loader=_StrictLoader)  # a SafeLoader subclass
     except FileNotFoundError:
         raise CaseError(f"{file}: file not found") from None
     except UnicodeDecodeError as exc:
@@ -1130,7 +1128,8 @@ def _micro_mapping(data: Mapping[Any, Any]) -> Mapping[Any, Any]:
             raise CaseError("micro: is empty: the file holds no micro-properties (the defaults "
                             "are never taken silently; give the values)", key="micro")
         return _as_mapping("micro", section, "micro keys")
-    if any(key in Micro.keys() for key in data):
+    accepted = Micro.keys()  # a classmethod: the field names, not dict.keys()
+    if any(key in accepted for key in data):
         return {k: v for k, v in data.items() if k != "unchecked"}
     keys = ", ".join(str(k) for k in list(data)[:8])
     raise CaseError(f"holds no micro-properties (top-level keys: {keys}); expected "

@@ -178,21 +178,21 @@ def table5(summary: Mapping[str, Any]) -> str:
     rows = [
         "| | Micro-property | Calibrated value | Micro-macro ratio, R |",
         "|---|---|---:|---:|",
-        f"| Fixed | Grain friction angle, phi_g (deg) | {_cell(phi_g, 1.0, 2)} "
-        f"(mu = {_cell(fric, 1.0, 2)}) | {_cell(ratio(phi_g, _num(t.get('phi_j'))), 1.0, 2)} |",
+        (f"| Fixed | Grain friction angle, phi_g (deg) | {_cell(phi_g, 1.0, 2)} "
+        f"(mu = {_cell(fric, 1.0, 2)}) | {_cell(ratio(phi_g, _num(t.get('phi_j'))), 1.0, 2)} |"),
         f"| | Bond strength coefficient of variation, sigma_cov | {_cell(cov, 1.0, 2)} | N/A |",
-        f"| Variable | Bond normal-shear stiffness ratio, kn/ks | {_cell(kratio, 1.0, 2)} | "
-        f"{_cell(ratio(kratio, _num(t.get('nu'))), 1.0, 2)} |",
-        f"| | Bond contact modulus, E_c (GPa) | {_cell(emod, _GPA, 2)} | "
-        f"{_cell(ratio(emod, _num(t.get('E'))), 1.0, 2)} |",
-        f"| | Bond mean tensile strength, sigma_b (MPa) | {_cell(ten, _MPA, 2)} | "
-        f"{_cell(ratio(ten, _num(t.get('sigma_t'))), 1.0, 2)} |",
-        f"| | Bond mean cohesion, c_b (MPa) | {_cell(coh, _MPA, 2)} | "
-        f"{_cell(ratio(coh, _num(t.get('sigma_c'))), 1.0, 2)} |",
-        f"| | Bond cohesion-tensile strength ratio, c_b/sigma_b | {_cell(cb_sb, 1.0, 2)} | "
-        f"{_cell(ratio(cb_sb, target_ratio), 1.0, 2)} |",
-        f"| | Bond friction angle, phi_b (deg) | {_cell(fa, 1.0, 2)} | "
-        f"{_cell(ratio(fa, _num(t.get('phi'))), 1.0, 2)} |",
+        (f"| Variable | Bond normal-shear stiffness ratio, kn/ks | {_cell(kratio, 1.0, 2)} | "
+        f"{_cell(ratio(kratio, _num(t.get('nu'))), 1.0, 2)} |"),
+        (f"| | Bond contact modulus, E_c (GPa) | {_cell(emod, _GPA, 2)} | "
+        f"{_cell(ratio(emod, _num(t.get('E'))), 1.0, 2)} |"),
+        (f"| | Bond mean tensile strength, sigma_b (MPa) | {_cell(ten, _MPA, 2)} | "
+        f"{_cell(ratio(ten, _num(t.get('sigma_t'))), 1.0, 2)} |"),
+        (f"| | Bond mean cohesion, c_b (MPa) | {_cell(coh, _MPA, 2)} | "
+        f"{_cell(ratio(coh, _num(t.get('sigma_c'))), 1.0, 2)} |"),
+        (f"| | Bond cohesion-tensile strength ratio, c_b/sigma_b | {_cell(cb_sb, 1.0, 2)} | "
+        f"{_cell(ratio(cb_sb, target_ratio), 1.0, 2)} |"),
+        (f"| | Bond friction angle, phi_b (deg) | {_cell(fa, 1.0, 2)} | "
+        f"{_cell(ratio(fa, _num(t.get('phi'))), 1.0, 2)} |"),
     ]
     return "\n".join(rows)
 
@@ -300,8 +300,8 @@ def _damage(summary: Mapping[str, Any], ucs_result: Any, figure: str | None = No
     lines = [
         "## Damage evolution",
         "",
-        f"From the {source} (paper: sigma_ci/sigma_c = 0.46, sigma_cd/sigma_c = 0.83; "
-        "laboratory ranges 0.42-0.47 and 0.78-0.90).",
+        (f"From the {source} (paper: sigma_ci/sigma_c = 0.46, sigma_cd/sigma_c = 0.83; "
+        "laboratory ranges 0.42-0.47 and 0.78-0.90)."),
         "",
         "| Threshold | Stress (MPa) | Normalised by sigma_c |",
         "|---|---:|---:|",
@@ -445,11 +445,11 @@ def write_report(
     lines = [
         "# Calibration report",
         "",
-        f"- Status: **{'converged' if converged else 'NOT converged'}** "
-        f"(flag `{summary.get('flag', '?')}`)",
+        (f"- Status: **{'converged' if converged else 'NOT converged'}** "
+        f"(flag `{summary.get('flag', '?')}`)"),
         f"- {summary.get('message', '')}",
-        f"- Method: {summary.get('method', '?')}, tolerance {100 * tol:.2f} %, "
-        f"seed {summary.get('seed', '?')}",
+        (f"- Method: {summary.get('method', '?')}, tolerance {100 * tol:.2f} %, "
+        f"seed {summary.get('seed', '?')}"),
         f"- Lab evaluations: {summary.get('iterations', len(entries))}, total wall time "
         f"{wall / 3600:.2f} h ({wall:.0f} s)" if math.isfinite(wall) else
         f"- Lab evaluations: {summary.get('iterations', len(entries))}",
@@ -469,8 +469,8 @@ def write_report(
         "",
         f"![calibration record]({png.name})",
         "",
-        f"Each point is one lab evaluation; the shaded band is the +-{100 * tol:.2f} % "
-        "tolerance; dotted lines separate the outer (phi_b) passes.",
+        (f"Each point is one lab evaluation; the shaded band is the +-{100 * tol:.2f} % "
+        "tolerance; dotted lines separate the outer (phi_b) passes."),
         "",
     ]
     lines += _damage(summary, ucs_result, damage_figure)

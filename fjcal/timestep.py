@@ -13,9 +13,9 @@ Flat joint between discs i and j (2D, thickness t; Potyondy's ``deformability em
     k_rot += kn t (2R)^3 / 12 + ks A r_i^2                 (N m/rad: bending + shear lever arm)
 
 with the lever arm ``r_i = R_i + g/2`` (contact plane in the middle of the gap
-``g = d - R_i - R_j``) when positions are given, else ``r_i = R_i``. A linear contact adds its ``kn`` and ``ks``
-(force per length) to ``k_tr`` and ``ks r_i^2`` to ``k_rot``. Walls are frictionless: a wall
-contact adds its normal stiffness to ``k_tr`` only.
+``g = d - R_i - R_j``) when positions are given, else ``r_i = R_i``. A linear contact adds its
+``kn`` and ``ks`` (force per length) to ``k_tr`` and ``ks r_i^2`` to ``k_rot``. Walls are
+frictionless: a wall contact adds its normal stiffness to ``k_tr`` only.
 
 Functions return :class:`BodyStiffness` (per-body sums, addable) or :class:`TimestepLimits`
 (per-body limits); :func:`critical_timestep` and :func:`linear_critical_timestep` are the

@@ -151,7 +151,7 @@ def write_data(path: Path, lattice: Lattice, margin: float) -> None:
         "Atoms # bpm/sphere",
         "",
     ]
-    for k, ((x, y), r) in enumerate(zip(lattice.xy, lattice.radius), start=1):
+    for k, ((x, y), r) in enumerate(zip(lattice.xy, lattice.radius, strict=True), start=1):
         lines.append(f"{k} 1 1 {float(2 * r)!r} {DENSITY!r} {float(x)!r} {float(y)!r} 0.0")
     lines += ["", "Bonds", ""]
     lines += [f"{n} 1 {a} {b}" for n, (a, b) in enumerate(lattice.bonds, start=1)]
@@ -189,8 +189,8 @@ def specimen_system(data: Path, lattice: Lattice) -> list[str]:
         f"set type 1 density/disc {DENSITY!r}",
         "special_bonds lj 0 1 1 coul 0 1 1",
         "pair_style granular",
-        f"pair_coeff * * hooke {SPEC_EMOD!r} 0.0 tangential linear_history "
-        f"{SPEC_EMOD / 1.5!r} 0.0 0.5",
+        (f"pair_coeff * * hooke {SPEC_EMOD!r} 0.0 tangential linear_history "
+        f"{SPEC_EMOD / 1.5!r} 0.0 0.5"),
         f"bond_style flatjoint nr {SPEC_NR} seed {SPEC_SEED}",
         f"bond_coeff 1 {SPEC_COEFF}",
         "group top id " + " ".join(map(str, top)),

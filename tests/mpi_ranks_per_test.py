@@ -66,7 +66,9 @@ def ucs(out: Path, specimen: Path) -> None:
         ex = MPIExecutor(ranks_per_task=k)
         comm = task_comm(ex)
         run_dir = out / f"ucs-k{k}"
-        [result] = ex.map(lambda _: run_ucs(spec, micro, loading, run_dir, comm=comm), [0])
+        # the defaults bind this pass's run_dir and comm (ex.map runs the task before the loop
+        # moves on, so the late-binding closure was right too, but only by that accident)
+        [result] = ex.map(lambda _, d=run_dir, c=comm: run_ucs(spec, micro, loading, d, comm=c), [0])
         results[k] = {"macro": result.macro(), "success": result.success,
                       "steps": result.steps, "run_dir": str(run_dir)}
     rank = MPIExecutor().rank

@@ -28,7 +28,7 @@ _STUB_MACRO = {"ucs": ("E", "nu", "sigma_c"), "tension": ("sigma_t",), "triaxial
 
 @dataclass(frozen=True)
 class StubResult:
-    """Shape of fjcal.lab results as far as the calibration reads them (fjcal.calibrate.Measured)."""
+    """The shape of fjcal.lab results as the calibration reads them (fjcal.calibrate.Measured)."""
 
     test: str
     success: bool = True

@@ -128,7 +128,7 @@ def test_the_provisional_summary_shows_one_evaluation(tmp_path):
     rock = SyntheticRock()
     calibrate(make_case(), rock, tmp_path, method="brent", progress=peek)
     entries = read_record(tmp_path / "record.jsonl")
-    for summary, entry in zip(seen, entries):
+    for summary, entry in zip(seen, entries, strict=False):
         assert summary["micro"] == entry["micro"]
         assert summary["macro"] == entry["macro"]
         assert summary["macro_eval"] == entry["eval"]
@@ -273,7 +273,7 @@ def test_record_paths_are_relative_to_the_run_directory(tmp_path):
         def run(self, micro, tests, seeds=(7,)):
             out = super().run(micro, tests, seeds)
             return {t: [replace(r, run_dir=tmp_path / "evals" / t / str(s))
-                        for r, s in zip(rs, seeds)] for t, rs in out.items()}
+                        for r, s in zip(rs, seeds, strict=True)] for t, rs in out.items()}
 
     calibrate(make_case(replicates=2), Where(), tmp_path, method="secant")
     e = read_record(tmp_path / "record.jsonl")[0]

@@ -72,7 +72,7 @@ def files(tmp_path_factory, fake_specimen) -> Path:
     write("duplicate.yaml", "name: t\nmicro:\n  emod: 1.0e9\n  emod: 2.0e9\n")
     bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
         f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
-        for p, c in zip("abcdefgh", "bcdefghi")
+        for p, c in zip("abcdefgh", "bcdefghi", strict=True)
     )
     write("bomb.yaml", bomb)
     write("anchor.yaml", "name: &n tiny\n")
@@ -587,7 +587,7 @@ def _allocate_too_much():
 @pytest.mark.parametrize(
     ("raise_", "code", "says"),
     [
-        (lambda: _allocate_too_much(), 1, "out of memory: Unable to allocate"),
+        (_allocate_too_much, 1, "out of memory: Unable to allocate"),
         (
             lambda: __import__("fjcal.specimen.files", fromlist=["PackingError"]).PackingError(
                 "grain scaling did not converge in 60 iterations"

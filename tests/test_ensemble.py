@@ -246,7 +246,7 @@ def test_held_out_verification_on_unseen_packings(tmp_path):
                        method="secant", tolerance=0.05)
     assert result.converged
     assert rock.seeds_seen[-1] == (1007, 1008, 1009)
-    assert all(s in (SEEDS,) for s in rock.seeds_seen[:-1])
+    assert all(s == SEEDS for s in rock.seeds_seen[:-1])
     summary = json.loads((tmp_path / "calibration.json").read_text())
     assert summary["verification_run"]["seeds"] == [1007, 1008, 1009]
     assert summary["verification_run"]["failed"] == {}

@@ -228,7 +228,7 @@ def test_conversion_details(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "extra, line, expect",
+    ("extra", "line", "expect"),
     [
         ("[fjm_krat = -1.5]", 14, "fjm_krat = -1.5 -> micro.kratio = -1.5: must be > 0"),
         ("[fjm_emod = 'stiff']", 14, "fjm_emod = 'stiff': must be a number"),

@@ -125,8 +125,8 @@ def test_nve_sphere_omp_is_refused(tmp_path: Path) -> None:
     lattice = H.specimen_lattice()
     data = tmp_path / "specimen.data"
     H.write_data(data, lattice, margin=10 * H.SPACING)
-    cmds = ["package omp 1", "suffix omp"] + H.specimen_system(data, lattice)
-    cmds += H.specimen_settings() + ["run 0"]
+    cmds = ["package omp 1", "suffix omp", *H.specimen_system(data, lattice)]
+    cmds += [*H.specimen_settings(), "run 0"]
     with open_lammps() as lmp, pytest.raises(Exception) as info:
         lmp.commands_list(cmds)
     message = str(info.value)

@@ -416,8 +416,8 @@ def _energy_history(data: Path, lattice: Any, dt: float) -> np.ndarray:
             "comm_modify vel yes", f"read_data {data}", f"set type 1 density/disc {H.DENSITY!r}",
             "special_bonds lj 0 1 1 coul 0 1 1", "pair_style zero 0.003", "pair_coeff * *",
             "bond_style flatjoint nr 3 seed 5",
-            f"bond_coeff 1 emod {E_EMOD!r} kratio {E_KRATIO!r} ten 1e12 coh 1e12 fa 30 fric 0.5 "
-            f"rmul {E_RMUL!r}",
+            (f"bond_coeff 1 emod {E_EMOD!r} kratio {E_KRATIO!r} ten 1e12 coh 1e12 fa 30 "
+             f"fric 0.5 rmul {E_RMUL!r}"),
             "fix integrate all nve/sphere disc", "fix planar all enforce2d", f"timestep {dt!r}",
             "compute bl all bond/local dist b5 b6 b7",
             "compute pl all property/local batom1 batom2",

@@ -708,8 +708,8 @@ BAD_INPUT = {
                                          "2400000048 joint-state values per atom exceed"]),
     "no enforce2d": (_deck(planar=""), ["requires fix enforce2d in a 2d run"]),
     "fix nve": (_deck(integrate="fix integrate all nve"),
-                ["requires fix nve/sphere disc", "fix integrate (style nve) integrates "
-                 "positions only"]),
+                ["requires fix nve/sphere disc", ("fix integrate (style nve) integrates "
+                 "positions only")]),
     "nve/sphere without disc": (_deck(integrate="fix integrate all nve/sphere"),
                                 ["requires the disc keyword of fix nve/sphere",
                                  "use fix integrate all nve/sphere disc"]),
@@ -721,9 +721,8 @@ BAD_INPUT = {
 @pytest.mark.parametrize("case", sorted(BAD_INPUT))
 def test_bad_input_is_rejected(case: str) -> None:
     deck, fragments = BAD_INPUT[case]
-    with open_lammps() as lmp:
-        with pytest.raises(Exception) as info:
-            lmp.commands_string(deck)
+    with open_lammps() as lmp, pytest.raises(Exception) as info:
+        lmp.commands_string(deck)
     message = str(info.value)
     for fragment in fragments:
         assert fragment in message, (case, message)

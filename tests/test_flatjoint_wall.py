@@ -68,7 +68,7 @@ def force(lmp: Any, atom_id: int) -> tuple[float, float]:
 
 
 @pytest.mark.parametrize(
-    "face, centre, push",
+    ("face", "centre", "push"),
     [
         ("yhi", (0.0, 0.0101 - 0.0009), (0.0, -1.0)),
         ("ylo", (0.0, -0.0101 + 0.0009), (0.0, 1.0)),
@@ -81,7 +81,7 @@ def test_held_wall_pushes_back_by_kn_times_overlap(lmp: Any, face: str, centre: 
     """Face at +-10.1 mm, disc centre 0.9 mm inside it: overlap 0.1 mm, force 1e5 N into the
     specimen; a second disc 1.1 mm from the face does not touch it. Stress = force / length
     with length 0.02 m: 5e6 Pa."""
-    far = tuple(c + 0.0002 * u for c, u in zip(centre, push))  # 0.2 mm farther in: 1.1 mm
+    far = tuple(c + 0.0002 * u for c, u in zip(centre, push, strict=True))  # 0.2 mm farther in: 1.1 mm
     discs(lmp, centre, far)
     pos = 0.0101 if face[1] == "h" else -0.0101
     lmp.commands_string(f"fix w all flatjoint/wall {face} {pos!r} {KN!r} length 0.02\nrun 0")
@@ -192,7 +192,7 @@ def test_length_between_two_walls(lmp: Any) -> None:
 
 
 @pytest.mark.parametrize(
-    "args, message",
+    ("args", "message"),
     [
         ("zhi 0.0 1e9", "face must be xlo, xhi, ylo or yhi"),
         ("yhi 0.0 -1e9", "kn must be > 0"),

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pytest
 
-
 ROOT = Path(__file__).resolve().parents[1]
 TOY = ["--resolution", "8", "--step-strain", "1e-6", "--packings", "1", "--stages", "3"]
 

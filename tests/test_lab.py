@@ -148,7 +148,7 @@ def test_deck_renders_with_every_variable(lattice: Specimen, tmp_path: Path, tes
                        **PARAMS[test])
     assert not out.exists(), "render_deck must not write anything"
     assert "{{" not in deck and "{%" not in deck
-    assert f"read_data       ${{data_file}}" in deck
+    assert "read_data       ${data_file}" in deck
     state = lattice.free_data if test == "tension" else lattice.vessel_data
     assert f"variable        data_file index {state}" in deck
     assert "plugin          load /opt/fj/flatjointplugin.so" in deck
@@ -369,8 +369,8 @@ def test_result_dict_is_json_with_schema_keys(tmp_path: Path) -> None:
 
 
 def test_results_expose_their_finite_macro_properties() -> None:
-    common = dict(success=True, reason="", seed=1, micro=MICRO, loading=FAST, run_dir=None,
-                  wall_time=0.0)
+    common = {"success": True, "reason": "", "seed": 1, "micro": MICRO, "loading": FAST, "run_dir": None,
+                  "wall_time": 0.0}
     u = UCSResult(E=5e9, nu=0.2, sigma_c=2e7, cracks_tensile=7, cracks_shear=2, **common)
     # nu is reported beside E and sigma_c, not required: an impossible nu is dropped (issue 9)
     assert UCSResult.MACRO == ("E", "sigma_c") and UCSResult.MACRO_EXTRA[0] == "nu"

@@ -78,7 +78,7 @@ def parabola_test(n: int = 150_001):
     s = e0_mod * e - b * e * e
     nu, c = 0.2, 20.0
     lat = -(nu * e + c * e * e)
-    return e, s, lat, dict(E0=e0_mod, b=b, pk=pk, e_p=e_p, h=h, nu=nu, c=c)
+    return e, s, lat, {"E0": e0_mod, "b": b, "pk": pk, "e_p": e_p, "h": h, "nu": nu, "c": c}
 
 
 def strain_at_fraction(q: float, e_p: float) -> float:
@@ -148,7 +148,7 @@ def test_parabola_secant_average_tangent() -> None:
 
 
 def test_elastic_input_errors() -> None:
-    e, s, lat, _, _ = bilinear_test()
+    e, s, _lat, _, _ = bilinear_test()
     with pytest.raises(m.MeasureError, match="compression-positive"):
         m.secant_modulus(-e, -s)
     with pytest.raises(m.MeasureError, match="equal lengths"):
@@ -283,7 +283,7 @@ def hb_exact(s3: np.ndarray, sci: float, mi: float) -> np.ndarray:
     return s3 + sci * np.sqrt(mi * s3 / sci + 1.0)
 
 
-@pytest.mark.parametrize("sci, mi, s3, s1_table, phi_h, c_h, phi_l, c_l", ORACLES)
+@pytest.mark.parametrize(("sci", "mi", "s3", "s1_table", "phi_h", "c_h", "phi_l", "c_l"), ORACLES)
 def test_hoek_brown_and_mc_oracles(sci, mi, s3, s1_table, phi_h, c_h, phi_l, c_l) -> None:
     s3 = np.asarray(s3, dtype=float)
     s1 = hb_exact(s3, sci, mi)

@@ -46,7 +46,7 @@ def test_estimate_packing_worked_example() -> None:
     assert n_c == round(N_QUICK_R10 * 0.54 / 0.92)
 
 
-@pytest.mark.parametrize("resolution, d_ratio, cloud_porosity", [
+@pytest.mark.parametrize(("resolution", "d_ratio", "cloud_porosity"), [
     (10, 2.0, 0.08), (20, 2.0, 0.08), (15, 1.0, 0.2), (12, 4.0, 0.05),
 ])
 def test_estimate_packing_matches_the_cloud(resolution: int, d_ratio: float,
@@ -255,6 +255,6 @@ def test_pack_ends_early_when_sigma0_is_at_jamming(tmp_path: Path, templates: No
         pack(replace(SMALL, resolution=6, sigma0=0.1), tmp_path / "s0", seed=1)
     text = str(info.value)
     assert info.value.key == "packing.sigma0" and "\n" not in text
-    iterations = int(text.split("stopped after ")[1].split()[0])
+    iterations = int(text.split("stopped after ")[1].split(maxsplit=1)[0])
     assert iterations < _MAX_ITERATIONS
     assert "sigma0 / pack_modulus = 1e-10" in text

@@ -23,7 +23,7 @@ def test_longest_first_balances_a_triaxial_series():
     # finished UCS (read back), tension, five stages from 0 to 0.25 sigma_c
     costs = [0.01, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
     owner = schedule(costs, 2)
-    loads = [sum(c for c, r in zip(costs, owner) if r == rank) for rank in (0, 1)]
+    loads = [sum(c for c, r in zip(costs, owner, strict=False) if r == rank) for rank in (0, 1)]
     rr = [sum(c for k, c in enumerate(costs) if k % 2 == rank) for rank in (0, 1)]
     assert max(loads) < max(rr)
     assert max(loads) == pytest.approx(5.5)  # {3.0, 2.0, 0.5} + ... the 4/3-optimal bound
@@ -107,7 +107,7 @@ def test_mpi_ranks_wait_without_spinning(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     run = subprocess.run([str(Path(sys.prefix) / "bin" / "mpiexec"), "-n", "2", sys.executable,
                           str(script), str(tmp_path)], capture_output=True, text=True,
-                         timeout=120, env=env)
+                         timeout=120, env=env, check=False)
     assert run.returncode == 0, run.stderr
     lines = [json.loads((tmp_path / f"rank{r}.json").read_text()) for r in (0, 1)]
     for line in lines:
@@ -133,7 +133,7 @@ def _mpiexec(n: int, *args: str, cwd: Path) -> None:
     if has_plugin():
         env["FJCAL_PLUGIN"] = str(plugin_path())
     run = subprocess.run([str(MPIEXEC), "-n", str(n), sys.executable, str(RANKS_SCRIPT), *args],
-                         capture_output=True, text=True, timeout=600, env=env, cwd=cwd)
+                         capture_output=True, text=True, timeout=600, env=env, cwd=cwd, check=False)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
 
 

@@ -166,7 +166,7 @@ def test_a_billion_laughs_file_is_refused_at_once(tmp_path: Path) -> None:
     parsing, before anything is expanded, with a message of one short line."""
     lines = ["name: t", "a: &a [x, x, x, x, x, x, x, x, x]"]
     lines += [
-        f"{c}: &{c} [" + ", ".join([f"*{p}"] * 9) + "]" for p, c in zip("abcdefgh", "bcdefghi")
+        f"{c}: &{c} [" + ", ".join([f"*{p}"] * 9) + "]" for p, c in zip("abcdefgh", "bcdefghi", strict=True)
     ]
     path = _file(tmp_path, "\n".join(lines) + "\n")
     start = time.monotonic()
@@ -218,7 +218,7 @@ def test_files_that_are_no_yaml(tmp_path: Path) -> None:
     with pytest.raises(CaseError, match="is a directory"):
         load_micro(tmp_path)
     (tmp_path / "deep.yaml").write_text("name: t\nx: " + "[" * 3000 + "]" * 3000 + "\n")
-    with pytest.raises(CaseError, match="deep.yaml"):
+    with pytest.raises(CaseError, match=r"deep.yaml"):
         load_case(tmp_path / "deep.yaml")
 
 

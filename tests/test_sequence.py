@@ -436,7 +436,7 @@ def test_cli_keeps_the_warm_start_for_resume(tmp_path):
     assert _warm_start(None, run, resume=True, write=True) == m
     assert _warm_start(src, run, resume=True, write=True) == m
     other = dump_micro(m.replace(fa=41.0), tmp_path / "other.yaml")
-    with pytest.raises(CaseError, match="--start .*differs from the warm start"):
+    with pytest.raises(CaseError, match=r"--start .*differs from the warm start"):
         _warm_start(other, run, resume=True, write=True)
     (run / "record.jsonl").write_text("")  # an existing run without --resume: left alone
     assert _warm_start(other, run, resume=False, write=True).fa == 41.0

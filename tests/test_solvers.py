@@ -308,7 +308,7 @@ def test_replaying_the_same_tells_reproduces_the_asks():
 
 
 def test_bad_input_is_rejected():
-    with pytest.raises(SolverError, match="unknown solver.*bisect, secant, brent, illinois"):
+    with pytest.raises(SolverError, match=r"unknown solver.*bisect, secant, brent, illinois"):
         make_solver("newton", 1.0, direction=LEARN)
     with pytest.raises(SolverError, match="x1"):
         make_solver("bisect", 0.0, direction=LEARN)

@@ -11,6 +11,7 @@ Two kinds of test:
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import shutil
@@ -101,7 +102,7 @@ def _install_ok(tree: Path, *args: str) -> str:
 
 
 def _cmake_package_list(text: str) -> list[str]:
-    match = re.search(r"^\s*set\(STANDARD_PACKAGES(.*?)\)", text, flags=re.S | re.M)
+    match = re.search(r"^\s*set\(STANDARD_PACKAGES(.*?)\)", text, flags=re.DOTALL | re.MULTILINE)
     assert match is not None, "no STANDARD_PACKAGES list"
     return match.group(1).split()
 
@@ -178,7 +179,7 @@ def test_edited_cmakelists_is_valid_cmake(fake_tree: Path) -> None:
         capture_output=True, text=True, check=False,
     )
     assert proc.returncode == 0, proc.stderr
-    seen = re.findall(r"^-- package (\S+)$", proc.stdout, flags=re.M)
+    seen = re.findall(r"^-- package (\S+)$", proc.stdout, flags=re.MULTILINE)
     assert seen == CMAKE_LIST_AFTER
 
 
@@ -295,8 +296,8 @@ def _thermo_rows(log: str) -> list[dict[str, float]]:
 
 def _styles(help_text: str, kind: str) -> list[str]:
     """The style names listed under '* <kind> styles' in the output of ``lmp -h``."""
-    section = re.split(rf"^\* {kind} styles:?\s*$", help_text, maxsplit=1, flags=re.M)[1]
-    return re.split(r"^\* ", section, maxsplit=1, flags=re.M)[0].split()
+    section = re.split(rf"^\* {kind} styles:?\s*$", help_text, maxsplit=1, flags=re.MULTILINE)[1]
+    return re.split(r"^\* ", section, maxsplit=1, flags=re.MULTILINE)[0].split()
 
 
 def _copy_ignore(top: Path) -> Callable[[str, list[str]], set[str]]:
@@ -380,7 +381,7 @@ def _check_crack_counts(rows: list[dict[str, float]]) -> None:
     for b, t, s in zip(bonded, tensile, shear, strict=True):
         assert b + t + s == 102, (b, t, s)
     for series, sign in ((bonded, -1), (intact, -1), (tensile, 1), (shear, 1), (broken, 1)):
-        steps = [sign * (y - x) for x, y in zip(series, series[1:], strict=False)]
+        steps = [sign * (y - x) for x, y in itertools.pairwise(series)]
         assert all(d >= 0 for d in steps), series
     assert tensile[-1] + shear[-1] > 0, "the beam did not crack"
     assert 0 < broken[-1] <= 34 - intact[-1]

@@ -391,13 +391,13 @@ def test_load_specimen_missing_files(tmp_path: Path) -> None:
 
     with pytest.raises(SpecimenFileError, match="specimen directory not found"):
         load_specimen(tmp_path / "nowhere")
-    with pytest.raises(SpecimenFileError, match="specimen.json not found"):
+    with pytest.raises(SpecimenFileError, match=r"specimen.json not found"):
         load_specimen(tmp_path)
     (tmp_path / "specimen.json").write_text("{not json")
     with pytest.raises(SpecimenError, match="not valid JSON"):
         load_specimen(tmp_path)
     (tmp_path / "specimen.json").write_text(json.dumps({"porosity": 0.1}))
-    with pytest.raises(SpecimenError, match="missing keys .*n_particles"):
+    with pytest.raises(SpecimenError, match=r"missing keys .*n_particles"):
         load_specimen(tmp_path)
 
 

@@ -349,7 +349,7 @@ def calibrate(
             )
     final = results[-1]
     summaries = tuple(
-        {**level.describe(), **_level_outcome(r)} for level, r in zip(levels, results)
+        {**level.describe(), **_level_outcome(r)} for level, r in zip(levels, results, strict=True)
     )
     if is_root and levels[-1].case.verification_seeds():
         running = dataclasses.replace(
@@ -389,7 +389,7 @@ def _summary_sink(
         if not is_root:
             return
         write_json_atomic(level.dir / SUMMARY_JSON, summary)
-        so_far = [{**lv.describe(), **_level_outcome(r)} for lv, r in zip(levels, done)]
+        so_far = [{**lv.describe(), **_level_outcome(r)} for lv, r in zip(levels, done, strict=False)]
         so_far.append({**level.describe(), "flag": "running"})
         message = f"level {level.index} of {level.count}: {summary.get('message', '')}"
         write_json_atomic(out / SUMMARY_JSON, {**summary, "message": message, "levels": so_far})

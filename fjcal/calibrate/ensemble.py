@@ -78,14 +78,14 @@ def ensemble(per_packing: Sequence[Mapping[str, float]]) -> Ensemble:
     if "sigma_c" in values and "sigma_t" in values:
         values["ratio"] = [
             c / t if c is not None and t is not None and t > 0 else None
-            for c, t in zip(values["sigma_c"], values["sigma_t"])
+            for c, t in zip(values["sigma_c"], values["sigma_t"], strict=True)
         ]
     if "sigma_c" in macro and "sigma_t" in macro and macro["sigma_t"] > 0:
         c, t = macro["sigma_c"], macro["sigma_t"]
         r = c / t
         macro["ratio"] = r
         ses["ratio"] = _se([r * (ck / c - tk / t) for ck, tk in zip(full["sigma_c"],
-                                                                     full["sigma_t"])])
+                                                                     full["sigma_t"], strict=True)])
     return Ensemble(macro, ses, values)
 
 
@@ -117,7 +117,7 @@ def verification_statistics(
         if key == "ratio":
             pairs = [
                 (c, t)
-                for c, t in zip(values.get("sigma_c", ()), values.get("sigma_t", ()))
+                for c, t in zip(values.get("sigma_c", ()), values.get("sigma_t", ()), strict=False)
                 if c is not None and t is not None and t > 0
             ]
             n = len(pairs)

@@ -182,7 +182,7 @@ def _test_entry(
     entry under ``replicates``."""
     if len(seeds) == 1:
         return per_seed[0]
-    failed = [(sd, e["reason"]) for sd, e in zip(seeds, per_seed) if not e["success"]]
+    failed = [(sd, e["reason"]) for sd, e in zip(seeds, per_seed, strict=True) if not e["success"]]
     walls = [e["wall_time"] for e in per_seed if e.get("wall_time") is not None]
     return {
         "key": evaluation_key(values, (test,), seed_key(seeds)),
@@ -192,7 +192,7 @@ def _test_entry(
         "run_dir": per_seed[0].get("run_dir"),
         "wall_time": math.fsum(walls) if walls else None,
         "cached": all(e.get("cached") for e in per_seed),
-        "replicates": [{"seed": sd, **e} for sd, e in zip(seeds, per_seed)],
+        "replicates": [{"seed": sd, **e} for sd, e in zip(seeds, per_seed, strict=True)],
     }
 
 

@@ -140,7 +140,7 @@ def _run_pack(task: _PackTask, comm: Any = None) -> str:
     if comm.Get_rank() == 0:
         try:
             task()
-        except Exception as exc:  # the others raise it too, none waits
+        except Exception as exc:  # noqa: BLE001 - re-raised below on every rank, none waits
             error = exc
     error = comm.bcast(error, root=0)
     if error is not None:
@@ -224,7 +224,7 @@ class LammpsLab:
             A packing could not be made (wrapped in :class:`fjcal.parallel.TaskError` under
             MPI).
         """
-        wanted = tuple(int(sd) for sd in (seeds if seeds else (self.case.seed,)))
+        wanted = tuple(int(sd) for sd in (seeds or (self.case.seed,)))
         todo = [sd for sd in wanted if sd not in self._specimen_dirs]
         if todo:
             plan: tuple[list[_PackTask], str] = ([], "")
@@ -320,7 +320,7 @@ class LammpsLab:
 
         for name in tests:
             lab_test(name)
-        seeds = tuple(int(sd) for sd in (seeds if seeds else (self.case.seed,)))
+        seeds = tuple(int(sd) for sd in (seeds or (self.case.seed,)))
         spec_dirs = {sd: self._prepared(sd).resolve() for sd in seeds}
         values = micro.to_dict()
         evals = (self.out_dir / "evals").resolve()
@@ -347,7 +347,7 @@ class LammpsLab:
         costs = [_cost(task, stages[-1] if stages else 0.0) for _, task in tasks]
         run = functools.partial(_run, comm=task_comm(self.executor))
         done = self.executor.map(run, [task for _, task in tasks], costs)
-        by_name = dict(zip((name for name, _ in tasks), done))
+        by_name = dict(zip((name for name, _ in tasks), done, strict=True))
         out: dict[str, list[Any]] = {t: [by_name[(t, sd)] for sd in seeds] for t in singles}
         if stages:
             sigma_c = self.case.targets.effective()["sigma_c"]

@@ -23,12 +23,13 @@ Files in the run directory ``RUN``:
 Resume. Evaluations are keyed by a stable hash of the micro-properties (rounded to 12
 significant digits), the tests requested and the packings' seeds (:func:`evaluation_key`,
 :func:`seed_key`); every test result on every packing is also keyed on its own, so a test already
-run at the same micro-properties on the same packing is never run twice. With ``resume=True`` the calibration replays from the start: an evaluation whose
-(``eval``, ``key``) is in the record is taken from it, whether it succeeded or failed (a resumed
-run takes the decisions the killed one took); otherwise each requested test is looked up in the
-cache and only the missing ones go to the lab. A failed test is never served from the per-test
-cache (another evaluation at the same micro-properties runs it again). A truncated or corrupt last line (a kill in the middle
-of a write) is dropped with a warning and the files are rewritten without it.
+run at the same micro-properties on the same packing is never run twice. With ``resume=True``
+the calibration replays from the start: an evaluation whose (``eval``, ``key``) is in the record
+is taken from it, whether it succeeded or failed (a resumed run takes the decisions the killed
+one took); otherwise each requested test is looked up in the cache and only the missing ones go
+to the lab. A failed test is never served from the per-test cache (another evaluation at the
+same micro-properties runs it again). A truncated or corrupt last line (a kill in the middle of
+a write) is dropped with a warning and the files are rewritten without it.
 """
 
 from __future__ import annotations
@@ -165,7 +166,7 @@ def write_json_atomic(path: str | Path, data: Mapping[str, Any]) -> Path:
     file = Path(path)
     tmp = file.with_name(file.name + ".tmp")
     _fsync_write(tmp, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n", "w")
-    os.replace(tmp, file)
+    tmp.replace(file)
     return file
 
 
@@ -266,10 +267,10 @@ class CalibrationRecord:
         if current != text:
             tmp = self.path.with_name(self.path.name + ".tmp")
             _fsync_write(tmp, text, "w")
-            os.replace(tmp, self.path)
+            tmp.replace(self.path)
         tmp = self.csv_path.with_name(self.csv_path.name + ".tmp")
         _fsync_write(tmp, _csv_text(self.entries, header=True), "w")
-        os.replace(tmp, self.csv_path)
+        tmp.replace(self.csv_path)
 
     def replay(self, index: int, key: str) -> dict[str, Any] | None:
         """The recorded line (successful or failed) of evaluation ``index`` with ``key``."""

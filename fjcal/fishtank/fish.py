@@ -1,4 +1,4 @@
-"""Reader of the parameter assignments in Itasca FISH data files (no PFC, no evaluation of commands).
+"""Reader of the parameter assignments in Itasca FISH data files (no PFC, no command evaluation).
 
 FISHTank parameter files (``mpParams.p2dat``, ``mvParams.p2dat``, ``ctParams.p2dat``,
 ``ttParams.p2dat``) set global FISH variables inside function definitions that the same file then

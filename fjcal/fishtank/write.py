@@ -77,7 +77,7 @@ def render_case(imported: Imported) -> str:
         body.append(f"{section}:")
         for key, value in data[section].items():
             body.append(_line(key, value, imported.comments.get(f"{section}.{key}", ""), 2))
-    return "\n".join(head + [""] + body) + "\n"
+    return "\n".join([*head, "", *body]) + "\n"
 
 
 def _line(key: str, value: Any, comment: str, indent: int) -> str:
@@ -126,12 +126,12 @@ def import_fishtank(
     text = render_case(imported)
     target.parent.mkdir(parents=True, exist_ok=True)
     # a temporary file of its own (not OUT.tmp): two imports into the same --out --force never
-    # read back each other's text; the last os.replace wins with a whole, checked file
+    # read back each other's text; the last replace wins with a whole, checked file
     fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     tmp = Path(name)
     with os.fdopen(fd, "w", encoding="utf-8") as stream:
         stream.write(text)
-    os.chmod(tmp, 0o644)  # mkstemp makes it private; a case file is for reading
+    tmp.chmod(0o644)  # mkstemp makes it private; a case file is for reading
     try:
         back = load_case(tmp)
     except CaseError as exc:  # the writer is wrong, not the input
@@ -140,5 +140,5 @@ def import_fishtank(
     if back != imported.case:
         tmp.unlink()
         raise RuntimeError("the written case reads back different from the converted one")
-    os.replace(tmp, target)
+    tmp.replace(target)
     return imported

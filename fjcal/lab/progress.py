@@ -145,7 +145,7 @@ class ProgressWatcher:
             if len(fields) != len(self._names):
                 continue
             try:
-                row = {n: float(v) for n, v in zip(self._names, fields)}
+                row = {n: float(v) for n, v in zip(self._names, fields, strict=True)}
             except ValueError:
                 continue
             self._take(row)

@@ -18,8 +18,8 @@ from typing import Any, ClassVar
 from fjcal.config import Loading, Micro
 
 __all__ = [
-    "TestResult",
     "TensionResult",
+    "TestResult",
     "TriaxialResult",
     "TriaxialStageResult",
     "UCSResult",

@@ -91,12 +91,11 @@ def read_status(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise LabError(f"{path}: not a mapping of key: value lines")
     out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, str):
-            try:
-                value = float(value)
-            except ValueError:
-                pass
+    for key, raw in data.items():
+        value = raw
+        if isinstance(raw, str):
+            with contextlib.suppress(ValueError):
+                value = float(raw)
         out[str(key)] = value
     return out
 

@@ -169,7 +169,7 @@ def stage_values(series: Mapping[str, NDArray[np.float64]], ipk: int, sigma3: fl
     at ``sigma3 = 0`` (pure): an unconfined stage's walls hold no stress to deviate from."""
     values = measure_triaxial_stage(series, ipk, tolerance)
     if not sigma3 > 0.0:
-        values.update({k: math.nan for k in _SERVO_FIELDS})
+        values.update(dict.fromkeys(_SERVO_FIELDS, math.nan))
     return values
 
 
@@ -209,8 +209,9 @@ def fit_triaxial(sigma3: Sequence[float], sigma1: Sequence[float],
     Returns
     -------
     dict
-        ``m_i``, ``sigma_ci_hb``, ``hb_r2``, ``hb_method``, ``phi`` (deg), ``c_hb`` (Pa), ``phi_mc`` (deg),
-        ``c_mc`` (Pa), ``mc_r2``; the Hoek-Brown values are NaN with fewer than 3 tests.
+        ``m_i``, ``sigma_ci_hb``, ``hb_r2``, ``hb_method``, ``phi`` (deg), ``c_hb`` (Pa),
+        ``phi_mc`` (deg), ``c_mc`` (Pa), ``mc_r2``; the Hoek-Brown values are NaN with fewer than
+        3 tests.
 
     Raises
     ------

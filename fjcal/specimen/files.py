@@ -242,8 +242,8 @@ def write_data_file(
     """
     n = len(r)
     lines = [
-        f"{title} (fjcal {__version__}; 2D discs, t = {THICKNESS:g} m; "
-        "density column = 3 rho / (4 r) gives disc masses rho pi r^2 t)",
+        (f"{title} (fjcal {__version__}; 2D discs, t = {THICKNESS:g} m; "
+        "density column = 3 rho / (4 r) gives disc masses rho pi r^2 t)"),
         "",
         f"{n} atoms",
         "1 atom types",

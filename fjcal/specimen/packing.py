@@ -433,8 +433,8 @@ def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.
         # LAMMPS's own wall forces must agree with the model used above
         reported = run.wall_force_sums()
         ours = list(mech.wall_sums)
-        scale = max(max(ours), 1e-300)
-        if max(abs(a - b) for a, b in zip(reported, ours)) > _WALL_CHECK_RTOL * scale:
+        scale = max(*ours, 1e-300)
+        if max(abs(a - b) for a, b in zip(reported, ours, strict=True)) > _WALL_CHECK_RTOL * scale:
             raise PackingError(
                 f"wall forces reported by LAMMPS {reported} differ from the packing model {ours}"
             )

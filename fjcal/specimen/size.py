@@ -19,8 +19,9 @@ from fjcal.specimen.files import PackingInputError
 __all__ = ["MAX_PARTICLES", "PackingEstimate", "check_packing_size", "estimate_packing"]
 
 MAX_PARTICLES = 50_000
-"""Default limit on the discs :func:`~fjcal.specimen.pack` accepts (R = 148 at H/W = 2, n_c = 0.08, 55 times
-the paper's R = 20 specimen); raise it with ``max_particles`` or ``--max-particles``."""
+"""Default limit on the discs :func:`~fjcal.specimen.pack` accepts (R = 148 at H/W = 2,
+n_c = 0.08, 55 times the paper's R = 20 specimen); raise it with ``max_particles`` or
+``--max-particles``."""
 # peak resident memory of a packing ~ base + per disc, fitted to a probe of the fjcal pack
 # steps (cloud, packing LAMMPS, joints, relaxation LAMMPS with flat joints, nr = 2; 200 steps
 # each) at R = 20, 40, 80, 160: 904-57 818 discs, 133, 144, 205, 489 MB; whole fjcal pack runs
@@ -37,7 +38,8 @@ class PackingEstimate:
     ----------
     n_particles
         Discs of the cloud, ``(1 - n_c) W H / (pi E[D^2] / 4)`` with the uniform diameters of
-        Eqs 1-3 (the count :func:`~fjcal.specimen.pack` draws, to within sampling; calming deletes a few).
+        Eqs 1-3 (the count :func:`~fjcal.specimen.pack` draws, to within sampling; calming
+        deletes a few).
     memory
         Peak memory of ``fjcal pack`` for that count, bytes (a linear fit of measured runs;
         the lab tests of the specimen need about as much).
