@@ -112,8 +112,12 @@ def cached_specimen(case: Case, cache: Path, fresh: bool) -> Specimen:
         log.info("cached specimen in %s has another packing: repacking", folder)
     start = time.perf_counter()
     spec = pack(case.packing, folder, seed=case.seed, micro=case.micro)
-    log.info("packed %d discs, %d joints in %.1f s", spec.n_particles, spec.n_joints,
-             time.perf_counter() - start)
+    log.info(
+        "packed %d discs, %d joints in %.1f s",
+        spec.n_particles,
+        spec.n_joints,
+        time.perf_counter() - start,
+    )
     return spec
 
 
@@ -125,8 +129,9 @@ class Run:
     cpu: float
 
 
-def run_one(test: str, spec: Specimen, case: Case, loading: Loading, run_dir: Path,
-            timing: bool = True) -> Run:
+def run_one(
+    test: str, spec: Specimen, case: Case, loading: Loading, run_dir: Path, timing: bool = True
+) -> Run:
     """One lab test (with the timer breakdown of every run in its log if ``timing``)."""
     runner = run_ucs if test == "ucs" else run_tension
     cpu0 = time.process_time()
@@ -147,24 +152,36 @@ def timing_report(run: Run) -> list[str]:
     total = sum(t.sections.values()) or math.nan
     lines = [
         f"{result.test}: {'ok' if result.success else 'FAILED: ' + result.reason}",
-        (f"  wall time        {wall:9.1f} s   ({wall / 60.0:.2f} min; CPU time of this process "
-        f"{run.cpu:.1f} s)"),
-        (f"  steps            {result.steps:9d}   (dt = {result.dt:.4g} s = "
-        f"{result.dt / result.t_crit:.3g} t_crit)"),
-        (f"  per step         {1e3 * wall / steps:9.4f} ms (wall) / "
-        f"{1e3 * t.loop / max(t.steps, 1):.4f} ms (LAMMPS loop)"),
-        (f"  between runs     {wall - t.loop:9.1f} s   ({t.runs} runs: deck commands, samples, "
-        f"set-up and final dumps)"),
+        (
+            f"  wall time        {wall:9.1f} s   ({wall / 60.0:.2f} min; CPU time of this process "
+            f"{run.cpu:.1f} s)"
+        ),
+        (
+            f"  steps            {result.steps:9d}   (dt = {result.dt:.4g} s = "
+            f"{result.dt / result.t_crit:.3g} t_crit)"
+        ),
+        (
+            f"  per step         {1e3 * wall / steps:9.4f} ms (wall) / "
+            f"{1e3 * t.loop / max(t.steps, 1):.4f} ms (LAMMPS loop)"
+        ),
+        (
+            f"  between runs     {wall - t.loop:9.1f} s   ({t.runs} runs: deck commands, samples, "
+            f"set-up and final dumps)"
+        ),
         "  timer breakdown (sum over the runs):" if timed else "  (no timer breakdown)",
     ]
     for name in SECTIONS if timed else ():
         sec = t.sections[name]
-        lines.append(f"    {name:7s} {sec:9.2f} s  {100.0 * sec / total:5.1f} %  "
-                     f"{1e6 * sec / max(t.steps, 1):8.2f} us/step")
+        lines.append(
+            f"    {name:7s} {sec:9.2f} s  {100.0 * sec / total:5.1f} %  "
+            f"{1e6 * sec / max(t.steps, 1):8.2f} us/step"
+        )
     if result.test == "ucs":
-        lines.append(f"  paper: 8 min per calibration iteration (several tests); this UCS = "
-                     f"{wall / PAPER_ITERATION:.3f} of it ({PAPER_ITERATION / wall:.1f} UCS "
-                     f"per 8 min)")
+        lines.append(
+            f"  paper: 8 min per calibration iteration (several tests); this UCS = "
+            f"{wall / PAPER_ITERATION:.3f} of it ({PAPER_ITERATION / wall:.1f} UCS "
+            f"per 8 min)"
+        )
     return lines
 
 
@@ -183,8 +200,9 @@ def rate_report(base: Sequence[Run], half: Sequence[Run]) -> list[str]:
     """Lines: each macro-property at the rate and at half the rate (means over the samples,
     the runs at slightly different timestep factors), the relative change of the means."""
     n = max(len([r for r in base if r.result.test == "ucs"]), 1)
-    lines = [(f"rate check (halved loading rate, {n} sample(s) per rate; target: every change "
-             f"< 2 %):")]
+    lines = [
+        (f"rate check (halved loading rate, {n} sample(s) per rate; target: every change < 2 %):")
+    ]
     worst = 0.0
     for test, names in (("ucs", ("E", "nu", "sigma_c")), ("tension", ("sigma_t",))):
         a_runs = [r.result for r in base if r.result.test == test]
@@ -200,16 +218,23 @@ def rate_report(base: Sequence[Run], half: Sequence[Run]) -> list[str]:
             mb, sb = _mean_sd([float(getattr(r, name)) for r in b_runs])
             ch = _change(ma, mb)
             worst = max(worst, ch) if math.isfinite(ch) else math.inf
-            spread = (f"   (sd {100.0 * sa / abs(ma):.2f} % / {100.0 * sb / abs(mb):.2f} %)"
-                      if len(a_runs) > 1 else "")
-            lines.append(f"  {name:8s} {ma:12.5g} -> {mb:12.5g}   change {100.0 * ch:6.2f} %"
-                         f"{spread}   ({test}: step_strain {a_runs[0].loading.step_strain:.3g}"
-                         f" -> {b_runs[0].loading.step_strain:.3g})")
+            spread = (
+                f"   (sd {100.0 * sa / abs(ma):.2f} % / {100.0 * sb / abs(mb):.2f} %)"
+                if len(a_runs) > 1
+                else ""
+            )
+            lines.append(
+                f"  {name:8s} {ma:12.5g} -> {mb:12.5g}   change {100.0 * ch:6.2f} %"
+                f"{spread}   ({test}: step_strain {a_runs[0].loading.step_strain:.3g}"
+                f" -> {b_runs[0].loading.step_strain:.3g})"
+            )
     verdict = "converged" if worst < RATE_TOLERANCE else "NOT converged"
     lines.append(f"  largest change {100.0 * worst:.2f} %: the rate is {verdict} to 2 %")
     if n == 1:
-        lines.append("  (one run per rate: a run can take another failure path, which moves "
-                     "sigma_c by ~1-3 %; --rate-samples 3 compares means)")
+        lines.append(
+            "  (one run per rate: a run can take another failure path, which moves "
+            "sigma_c by ~1-3 %; --rate-samples 3 compares means)"
+        )
     return lines
 
 
@@ -222,40 +247,60 @@ def sample_factors(factor: float, n: int) -> list[float]:
 
 def factor_report(runs: Sequence[Run]) -> list[str]:
     """Lines: one UCS per timestep factor, its steps, time and macro-properties."""
-    lines = ["timestep factors (UCS at the same physical rate):",
-             "  factor      steps   wall s        E (Pa)       nu   sigma_c (Pa)"]
+    lines = [
+        "timestep factors (UCS at the same physical rate):",
+        "  factor      steps   wall s        E (Pa)       nu   sigma_c (Pa)",
+    ]
     for r in (run.result for run in runs):
-        lines.append(f"  {r.dt / r.t_crit:6.2f} {r.steps:10d} {r.wall_time:8.1f} "
-                     f"{r.E:13.5g} {r.nu:8.4f} {r.sigma_c:14.5g}"
-                     + ("" if r.success else f"   FAILED: {r.reason}"))
+        lines.append(
+            f"  {r.dt / r.t_crit:6.2f} {r.steps:10d} {r.wall_time:8.1f} "
+            f"{r.E:13.5g} {r.nu:8.4f} {r.sigma_c:14.5g}"
+            + ("" if r.success else f"   FAILED: {r.reason}")
+        )
     return lines
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", type=Path, default=ROOT / "inputs" / "rewan.yaml")
-    default_cache = os.environ.get("FJCAL_BENCH_CACHE",
-                                   str(Path.home() / ".cache" / "fjcal-bench"))
+    default_cache = os.environ.get("FJCAL_BENCH_CACHE", str(Path.home() / ".cache" / "fjcal-bench"))
     parser.add_argument("--cache", type=Path, default=Path(default_cache))
     parser.add_argument("--step-strain", type=float, default=None)
     parser.add_argument("--timestep-factor", type=float, default=None)
-    parser.add_argument("--fast-factor", type=int, default=None,
-                        help="loading.fast_factor: the fast start until the first cracks")
-    parser.add_argument("--rate-check", action="store_true",
-                        help="also UCS and tension at the rate and at half the rate")
-    parser.add_argument("--rate-samples", type=int, default=1,
-                        help="runs per rate for --rate-check, at timestep factors 4 %% apart")
-    parser.add_argument("--factors", default="",
-                        help="comma-separated timestep factors: a UCS at each")
+    parser.add_argument(
+        "--fast-factor",
+        type=int,
+        default=None,
+        help="loading.fast_factor: the fast start until the first cracks",
+    )
+    parser.add_argument(
+        "--rate-check",
+        action="store_true",
+        help="also UCS and tension at the rate and at half the rate",
+    )
+    parser.add_argument(
+        "--rate-samples",
+        type=int,
+        default=1,
+        help="runs per rate for --rate-check, at timestep factors 4 %% apart",
+    )
+    parser.add_argument(
+        "--factors", default="", help="comma-separated timestep factors: a UCS at each"
+    )
     parser.add_argument("--fresh", action="store_true", help="repack the specimen")
-    parser.add_argument("--no-timing", action="store_true",
-                        help="no per-run timer breakdown (post no), as a calibration runs")
+    parser.add_argument(
+        "--no-timing",
+        action="store_true",
+        help="no per-run timer breakdown (post no), as a calibration runs",
+    )
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)
     if args.rate_samples < 1:
         parser.error(f"--rate-samples {args.rate_samples}: must be >= 1")
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(asctime)s %(name)s: %(message)s",
+    )
 
     from fjcal.session import has_plugin
 
@@ -272,9 +317,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     spec = cached_specimen(case, args.cache, args.fresh)
     runs = args.cache / "runs"
     out: list[str] = [
-        (f"case {case.name} ({args.case}): {spec.n_particles} discs, {spec.n_joints} joints, "
-        f"step_strain {loading.step_strain:.3g}, timestep_factor {loading.timestep_factor:g}, "
-        f"sample_every {loading.sample_every}, fast_factor {loading.fast_factor}")
+        (
+            f"case {case.name} ({args.case}): {spec.n_particles} discs, {spec.n_joints} joints, "
+            f"step_strain {loading.step_strain:.3g}, timestep_factor {loading.timestep_factor:g}, "
+            f"sample_every {loading.sample_every}, fast_factor {loading.fast_factor}"
+        )
     ]
 
     timing = not args.no_timing
@@ -297,10 +344,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             if k == 0:
                 out += timing_report(base[-1])
             halved.append(run_one("ucs", spec, case, half, runs / f"ucs-half-rate{tag}", timing))
-            halved.append(run_one("tension", spec, case, half,
-                                  runs / f"tension-half-rate{tag}", timing))
-            out.append(f"half rate (factor {f:g}): UCS {halved[-2].result.wall_time:.1f} s, "
-                       f"tension {halved[-1].result.wall_time:.1f} s")
+            halved.append(
+                run_one("tension", spec, case, half, runs / f"tension-half-rate{tag}", timing)
+            )
+            out.append(
+                f"half rate (factor {f:g}): UCS {halved[-2].result.wall_time:.1f} s, "
+                f"tension {halved[-1].result.wall_time:.1f} s"
+            )
         out += rate_report(base, halved)
 
     if args.factors:

@@ -83,19 +83,25 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "methods.json").write_text(json.dumps(rows, indent=1, default=str))
 
     ref = rows.get("bisect")
-    print(f"\n{case.name}: R = {case.packing.resolution}, step strain "
-          f"{case.loading.step_strain:g}, tolerance "
-          f"{100 * (args.tolerance or case.calibration.tolerance):.1f} %"
-          + (f", warm start {args.start}" if start else ""))
-    print(f"{'method':9s} {'conv':5s} {'evals':>5s} {'passes':>6s} {'lab s':>7s} {'elapsed s':>9s}"
-          f" {'evals/bisect':>12s} {'lab/bisect':>10s}  errors (%)")
+    print(
+        f"\n{case.name}: R = {case.packing.resolution}, step strain "
+        f"{case.loading.step_strain:g}, tolerance "
+        f"{100 * (args.tolerance or case.calibration.tolerance):.1f} %"
+        + (f", warm start {args.start}" if start else "")
+    )
+    print(
+        f"{'method':9s} {'conv':5s} {'evals':>5s} {'passes':>6s} {'lab s':>7s} {'elapsed s':>9s}"
+        f" {'evals/bisect':>12s} {'lab/bisect':>10s}  errors (%)"
+    )
     for method, s in rows.items():
         passes = max((p["pass"] for p in s.get("pairs", [])), default=0)
         ratio_e = s["iterations"] / ref["iterations"] if ref else float("nan")
         ratio_t = s["wall_time"] / ref["wall_time"] if ref else float("nan")
         errs = " ".join(f"{k} {100 * s['errors'][k]:+.2f}" for k in KEYS if k in s["errors"])
-        print(f"{method:9s} {s['converged']!s:5s} {s['iterations']:5d} {passes:6d} "
-              f"{s['wall_time']:7.0f} {s['elapsed']:9.0f} {ratio_e:12.2f} {ratio_t:10.2f}  {errs}")
+        print(
+            f"{method:9s} {s['converged']!s:5s} {s['iterations']:5d} {passes:6d} "
+            f"{s['wall_time']:7.0f} {s['elapsed']:9.0f} {ratio_e:12.2f} {ratio_t:10.2f}  {errs}"
+        )
     return 0
 
 

@@ -88,13 +88,21 @@ def specimen(case: Case, out: Path, resolution: int, nr: int, seed: int) -> Any:
     fresh = True
     if info.is_file():
         stored = json.loads(info.read_text(encoding="utf-8"))
-        fresh = not (stored.get("packing") == json.loads(json.dumps(packing.to_dict()))
-                     and stored.get("seed") == seed)
+        fresh = not (
+            stored.get("packing") == json.loads(json.dumps(packing.to_dict()))
+            and stored.get("seed") == seed
+        )
     if fresh and is_root():
         start = time.perf_counter()
         spec = pack(packing, folder, seed=seed, micro=case.micro)
-        log.info("packed R = %d, N_r = %d, seed %d: %d discs in %.0f s", resolution, nr, seed,
-                 spec.n_particles, time.perf_counter() - start)
+        log.info(
+            "packed R = %d, N_r = %d, seed %d: %d discs in %.0f s",
+            resolution,
+            nr,
+            seed,
+            spec.n_particles,
+            time.perf_counter() - start,
+        )
     barrier()
     return load_specimen(folder)
 
@@ -125,16 +133,30 @@ def ucs(case: Case, spec: Any, loading: Loading, run_dir: Path, timing: int = 0)
             (run_dir / "cpu.json").write_text(json.dumps({"cpu": cpu}))
     loop, loop_cpu, steps = loop_time(run_dir / "log.lammps")
     return {
-        "status": result.status, "success": result.success, "steps": result.steps,
-        "wall": result.wall_time, "cpu": cpu, "loop": loop, "loop_cpu": loop_cpu,
+        "status": result.status,
+        "success": result.success,
+        "steps": result.steps,
+        "wall": result.wall_time,
+        "cpu": cpu,
+        "loop": loop,
+        "loop_cpu": loop_cpu,
         "loop_steps": steps,
-        "sigma_c": result.sigma_c, "E": result.E, "nu": result.nu,
-        "peak_strain": result.peak_strain, "dt": result.dt,
+        "sigma_c": result.sigma_c,
+        "E": result.E,
+        "nu": result.nu,
+        "peak_strain": result.peak_strain,
+        "dt": result.dt,
     }
 
 
-def cost_table(case: Case, out: Path, resolutions: Sequence[int], nrs: Sequence[int],
-               max_strain: float | None, ranks: int = 1) -> list[dict[str, Any]]:
+def cost_table(
+    case: Case,
+    out: Path,
+    resolutions: Sequence[int],
+    nrs: Sequence[int],
+    max_strain: float | None,
+    ranks: int = 1,
+) -> list[dict[str, Any]]:
     """The cost rows: one UCS per (R, N_r), on ``ranks`` MPI ranks (one LAMMPS decomposed
     over them)."""
     loading = case.loading if max_strain is None else replace(case.loading, max_strain=max_strain)
@@ -145,16 +167,27 @@ def cost_table(case: Case, out: Path, resolutions: Sequence[int], nrs: Sequence[
             tag = f"cost/r{res}_nr{nr}" + ("" if max_strain is None else f"_to{max_strain:g}")
             tag += f"_np{ranks}" if ranks > 1 else ""
             row = ucs(case, spec, loading, out / tag, timing=1)
-            row.update(resolution=res, nr=nr, discs=spec.n_particles, joints=spec.n_joints,
-                       ranks=ranks)
+            row.update(
+                resolution=res, nr=nr, discs=spec.n_particles, joints=spec.n_joints, ranks=ranks
+            )
             rows.append(row)
-            log.info("R %d N_r %d: %d steps, %.1f us/step", res, nr, row["steps"],
-                     1e6 * row["loop"] / max(row["loop_steps"], 1))
+            log.info(
+                "R %d N_r %d: %d steps, %.1f us/step",
+                res,
+                nr,
+                row["steps"],
+                1e6 * row["loop"] / max(row["loop_steps"], 1),
+            )
     return rows
 
 
-def rate_table(case: Case, out: Path, resolutions: Sequence[int], seeds: int,
-               step_strains: Sequence[float] | None) -> list[dict[str, Any]]:
+def rate_table(
+    case: Case,
+    out: Path,
+    resolutions: Sequence[int],
+    seeds: int,
+    step_strains: Sequence[float] | None,
+) -> list[dict[str, Any]]:
     """The quasi-static rows: sigma_c over packings per (R, step strain)."""
     base = case.loading.step_strain
     strains = sorted(step_strains or (4 * base, 2 * base, base, base / 2), reverse=True)
@@ -179,8 +212,10 @@ def _mean_sd(values: Sequence[float]) -> tuple[float, float]:
 
 
 def print_cost(rows: Sequence[dict[str, Any]]) -> list[str]:
-    head = ("    R  N_r  ranks  discs  joints  elements     steps  status    us/step  "
-            "CPU us/step  ns/elem-step    wall s     CPU s")
+    head = (
+        "    R  N_r  ranks  discs  joints  elements     steps  status    us/step  "
+        "CPU us/step  ns/elem-step    wall s     CPU s"
+    )
     lines = ["UCS cost (one core; per step: LAMMPS loop time, wall and CPU):", head]
     full = {(r["resolution"], r["nr"]): r["steps"] for r in rows if r["status"] == "peak"}
     for r in rows:
@@ -192,21 +227,28 @@ def print_cost(rows: Sequence[dict[str, Any]]) -> list[str]:
             f"{r['joints']:6d}  "
             f"{elements:8d}  {r['steps']:8d}  {r['status']:8s} {1e6 * per_step:9.1f}  "
             f"{1e6 * cpu_step:11.1f}  {1e9 * cpu_step / elements:12.2f}  {r['wall']:8.1f}  "
-            f"{r['cpu']:8.1f}")
+            f"{r['cpu']:8.1f}"
+        )
     est = [r for r in rows if r["status"] != "peak" and (r["resolution"], 2) in full]
     for r in est:
         steps = full[r["resolution"], 2]
         per = r["loop_cpu"] / max(r["loop_steps"], 1)
-        lines.append(f"  R {r['resolution']} N_r {r['nr']}: a full UCS ~ {steps} steps (N_r 2) x "
-                     f"{1e6 * per:.1f} us = {steps * per:.0f} s of loop CPU time")
+        lines.append(
+            f"  R {r['resolution']} N_r {r['nr']}: a full UCS ~ {steps} steps (N_r 2) x "
+            f"{1e6 * per:.1f} us = {steps * per:.0f} s of loop CPU time"
+        )
     return lines
 
 
 def print_rates(rows: Sequence[dict[str, Any]], tolerance: float) -> list[str]:
-    title = (f"quasi-static step strain (UCS, mean +- sd over packings; change of the mean "
-             f"sigma_c when the step strain is halved, paired; tolerance {100 * tolerance:g} %):")
-    head = ("    R   step_strain   steps(mean)   sigma_c MPa (sd)      E GPa (sd)     "
-            "halved: d sigma_c    (sd of pairs)")
+    title = (
+        f"quasi-static step strain (UCS, mean +- sd over packings; change of the mean "
+        f"sigma_c when the step strain is halved, paired; tolerance {100 * tolerance:g} %):"
+    )
+    head = (
+        "    R   step_strain   steps(mean)   sigma_c MPa (sd)      E GPa (sd)     "
+        "halved: d sigma_c    (sd of pairs)"
+    )
     lines = [title, head]
     by_r: dict[int, list[dict[str, Any]]] = {}
     for row in rows:
@@ -222,18 +264,25 @@ def print_rates(rows: Sequence[dict[str, Any]], tolerance: float) -> list[str]:
             change = ""
             if j + 1 < len(rs):
                 nxt = rs[j + 1]["runs"]
-                pairs = [(a["sigma_c"], b["sigma_c"]) for a, b in zip(row["runs"], nxt, strict=False)
-                         if a["success"] and b["success"]]
+                pairs = [
+                    (a["sigma_c"], b["sigma_c"])
+                    for a, b in zip(row["runs"], nxt, strict=False)
+                    if a["success"] and b["success"]
+                ]
                 d = [(b - a) / a for a, b in pairs]
                 dm, dsd = _mean_sd(d)
                 change = f"{100 * dm:+8.2f} %    ({100 * dsd:.2f} %)"
                 if quasi is None and math.isfinite(dm) and abs(dm) < tolerance:
                     quasi = row["step_strain"]
-            lines.append(f"  {res:3d}   {row['step_strain']:11.3g}   {steps:11.0f}   "
-                         f"{sc[0] / 1e6:7.3f} ({sc[1] / 1e6:5.3f})   {e[0] / 1e9:6.3f} "
-                         f"({e[1] / 1e9:5.3f})   {change}")
-        lines.append(f"  R = {res}: quasi-static step strain "
-                     + (f"{quasi:.3g}" if quasi is not None else "not reached in this range"))
+            lines.append(
+                f"  {res:3d}   {row['step_strain']:11.3g}   {steps:11.0f}   "
+                f"{sc[0] / 1e6:7.3f} ({sc[1] / 1e6:5.3f})   {e[0] / 1e9:6.3f} "
+                f"({e[1] / 1e9:5.3f})   {change}"
+            )
+        lines.append(
+            f"  R = {res}: quasi-static step strain "
+            + (f"{quasi:.3g}" if quasi is not None else "not reached in this range")
+        )
     return lines
 
 
@@ -251,27 +300,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--tolerance", type=float, default=0.02)
     p.add_argument("-v", "--verbose", action="store_true")
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(asctime)s %(name)s: %(message)s",
+        datefmt="%H:%M:%S",
+    )
     from fjcal.parallel import get_executor
 
     executor = get_executor("auto")
     ranks, rank = executor.size, executor.rank  # under mpiexec -n K: every test on K ranks
     case = load_case(args.case)
     out: dict[str, Any] = {"case": str(args.case), "load": os.getloadavg(), "ranks": ranks}
-    lines = [(f"case {case.name}: step_strain {case.loading.step_strain:.3g}, timestep_factor "
-              f"{case.loading.timestep_factor:g}, sample_every {case.loading.sample_every}; "
-              f"load {os.getloadavg()[0]:.1f}")]
+    lines = [
+        (
+            f"case {case.name}: step_strain {case.loading.step_strain:.3g}, timestep_factor "
+            f"{case.loading.timestep_factor:g}, sample_every {case.loading.sample_every}; "
+            f"load {os.getloadavg()[0]:.1f}"
+        )
+    ]
     if not args.skip_cost:
-        out["cost"] = cost_table(case, args.out, args.resolutions, args.nr, args.max_strain,
-                                 ranks)
+        out["cost"] = cost_table(case, args.out, args.resolutions, args.nr, args.max_strain, ranks)
         name = "cost.json" if ranks == 1 else f"cost-np{ranks}.json"
         if rank == 0:
             (args.out / name).write_text(json.dumps(out, indent=1))
         lines += print_cost(out["cost"])
     if args.rate_resolutions:
-        out["rates"] = rate_table(case, args.out, args.rate_resolutions, args.rate_seeds,
-                                  args.step_strains)
+        out["rates"] = rate_table(
+            case, args.out, args.rate_resolutions, args.rate_seeds, args.step_strains
+        )
         if rank == 0:
             (args.out / "rates.json").write_text(json.dumps(out, indent=1))
         lines += print_rates(out["rates"], args.tolerance)

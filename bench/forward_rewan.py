@@ -189,9 +189,7 @@ def _check_settings(out: Path, settings: Mapping[str, Any]) -> None:
     if path.is_file():
         before = json.loads(path.read_text())
         same = {k: before.get(k) == v for k, v in settings.items()}
-        grown = all(
-            same[k] for k in same if k not in ("seeds", "readings", "rate_check", "tests")
-        )
+        grown = all(same[k] for k in same if k not in ("seeds", "readings", "rate_check", "tests"))
         if not grown:
             diff = ", ".join(
                 f"{k}: {before.get(k)!r} there, {settings[k]!r} now"
@@ -237,8 +235,9 @@ def _tests(args: argparse.Namespace) -> tuple[str, ...]:
     allowed = ("ucs", "tension", "triaxial")
     bad = [t for t in wanted if t not in allowed]
     if bad or not wanted:
-        raise CaseError(f"--tests = {args.tests!r}: must be a comma-separated subset of "
-                        f"{', '.join(allowed)}")
+        raise CaseError(
+            f"--tests = {args.tests!r}: must be a comma-separated subset of {', '.join(allowed)}"
+        )
     return tuple(t for t in allowed if t in wanted)
 
 

@@ -44,8 +44,9 @@ def lattice(nx: int, ny: int, radius: float) -> tuple[np.ndarray, np.ndarray, np
     idx = {(i, j): i + nx * j for j in range(ny) for i in range(nx)}
     joints = []
     for (i, j), k in idx.items():
-        nbrs = [(i + 1, j)] + ([(i, j + 1), (i - 1, j + 1)] if j % 2 == 0
-                               else [(i, j + 1), (i + 1, j + 1)])
+        nbrs = [(i + 1, j)] + (
+            [(i, j + 1), (i - 1, j + 1)] if j % 2 == 0 else [(i, j + 1), (i + 1, j + 1)]
+        )
         joints += [(k, idx[q]) for q in nbrs if q in idx]
     return x, np.full(len(x), radius), np.array(joints), len(x) * 2 * math.sqrt(3) * radius**2
 
@@ -68,8 +69,10 @@ def main(argv: list[str] | None = None) -> int:
         b = a / kap
         exact = {"E": a * (a + b) / (3 * a + b), "nu": (kap - 1) / (3 * kap + 1)}
         num = affine_elastic(x, r, j, micro.emod, kap, lam, area)
-        print(f"lattice lambda {lam}: closed form E {exact['E']/1e9:.4f} GPa nu {exact['nu']:.4f};"
-              f" affine_elastic E_y {num['E_y']/1e9:.4f} nu_yx {num['nu_yx']:.4f} (finite patch)")
+        print(
+            f"lattice lambda {lam}: closed form E {exact['E'] / 1e9:.4f} GPa nu {exact['nu']:.4f};"
+            f" affine_elastic E_y {num['E_y'] / 1e9:.4f} nu_yx {num['nu_yx']:.4f} (finite patch)"
+        )
         out[f"lattice_{lam}"] = {"closed_form": exact, "numeric": num}
     for spec in args.specimens:
         info = json.loads((spec / "specimen.json").read_text())
@@ -85,9 +88,11 @@ def main(argv: list[str] | None = None) -> int:
             whole = affine_elastic(st["x"], st["r"], joints, micro.emod, kap, lam, W * H)
             box = affine_elastic(st["x"], st["r"], jb, micro.emod, kap, lam, 0.64 * W * H)
             rec[str(lam)] = {"whole": whole, "box80": box}
-            print(f"{spec}: lambda {lam}: whole E_y {whole['E_y']/1e9:.3f} GPa nu_yx "
-                  f"{whole['nu_yx']:.4f} (E_x {whole['E_x']/1e9:.3f}, nu_xy {whole['nu_xy']:.4f});"
-                  f" box80 E_y {box['E_y']/1e9:.3f} nu_yx {box['nu_yx']:.4f}")
+            print(
+                f"{spec}: lambda {lam}: whole E_y {whole['E_y'] / 1e9:.3f} GPa nu_yx "
+                f"{whole['nu_yx']:.4f} (E_x {whole['E_x'] / 1e9:.3f}, nu_xy {whole['nu_xy']:.4f});"
+                f" box80 E_y {box['E_y'] / 1e9:.3f} nu_yx {box['nu_yx']:.4f}"
+            )
         out[str(spec)] = rec
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))

@@ -6,6 +6,7 @@ Incremental nu: -d el / d ea of the box80 strains (timeseries.csv) over stress b
 peak (least squares per bin); cracks: element failures since the start of loading (per element).
 A label's optional peak replaces the run's own (for runs stopped early).
 """
+
 import sys
 from pathlib import Path
 
@@ -38,13 +39,22 @@ for arg in sys.argv[3:]:
         if m.sum() >= 4:
             mids.append(0.5 * (lo + hi))
             nus.append(-np.polyfit(ea[m], el[m], 1)[0])
-    print(label, f"{nus[0]:.4f}" if nus else "", " ".join(f"{m:.3f}:{n:.3f}" for m, n in zip(mids, nus, strict=True)))
+    print(
+        label,
+        f"{nus[0]:.4f}" if nus else "",
+        " ".join(f"{m:.3f}:{n:.3f}" for m, n in zip(mids, nus, strict=True)),
+    )
     a1.plot(mids, nus, "o-", ms=3, label=label)
     c = (s["cracks_tensile"] + s["cracks_shear"])[: ipk + 1]
     a2.semilogy(f, np.maximum(c, 0.5), label=label)
-a1.set_xlabel("axial stress / peak"); a1.set_ylabel("incremental nu (box80, 5 % bins)")
-a1.set_ylim(0.1, 0.8); a1.grid(alpha=0.3); a1.legend(fontsize=7)
-a2.set_xlabel("axial stress / peak"); a2.set_ylabel("element failures since loading (0 shown as 0.5)")
+a1.set_xlabel("axial stress / peak")
+a1.set_ylabel("incremental nu (box80, 5 % bins)")
+a1.set_ylim(0.1, 0.8)
+a1.grid(alpha=0.3)
+a1.legend(fontsize=7)
+a2.set_xlabel("axial stress / peak")
+a2.set_ylabel("element failures since loading (0 shown as 0.5)")
 a2.grid(alpha=0.3)
 fig.suptitle(title, fontsize=9)
-fig.tight_layout(); fig.savefig(out, dpi=120)
+fig.tight_layout()
+fig.savefig(out, dpi=120)

@@ -137,16 +137,22 @@ def region_masks(x0: FloatArray, walls: dict[str, float]) -> dict[str, NDArray[n
     xc, yc = 0.5 * (xlo + xhi), 0.5 * (ylo + yhi)
 
     def box(fx: float, fy: float, dy: float = 0.0, dx: float = 0.0) -> NDArray[np.bool_]:
-        return ((np.abs(x0[:, 0] - xc - dx) <= 0.5 * fx * w)
-                & (np.abs(x0[:, 1] - yc - dy) <= 0.5 * fy * h))
+        return (np.abs(x0[:, 0] - xc - dx) <= 0.5 * fx * w) & (
+            np.abs(x0[:, 1] - yc - dy) <= 0.5 * fy * h
+        )
 
-    out = {"box80": box(0.8, 0.8), "box60": box(0.6, 0.6), "box90": box(0.9, 0.9),
-           "all": np.ones(len(x0), bool)}
+    out = {
+        "box80": box(0.8, 0.8),
+        "box60": box(0.6, 0.6),
+        "box90": box(0.9, 0.9),
+        "all": np.ones(len(x0), bool),
+    }
     # sub-boxes of box80: 2 across x 4 along the axis (spatial variability inside a specimen)
     for i in range(2):
         for j in range(4):
-            out[f"sub{i}{j}"] = ((np.abs(x0[:, 0] - (xc - 0.2 * w + 0.4 * w * i)) <= 0.2 * w)
-                                 & (np.abs(x0[:, 1] - (yc - 0.3 * h + 0.2 * h * j)) <= 0.1 * h))
+            out[f"sub{i}{j}"] = (np.abs(x0[:, 0] - (xc - 0.2 * w + 0.4 * w * i)) <= 0.2 * w) & (
+                np.abs(x0[:, 1] - (yc - 0.3 * h + 0.2 * h * j)) <= 0.1 * h
+            )
     return out
 
 
@@ -160,8 +166,9 @@ def circles(walls: dict[str, float]) -> list[tuple[float, float, float]]:
     return [(xc, yc - off, rad), (xc, yc, rad), (xc, yc + off, rad)]
 
 
-def outer_sets(x0: FloatArray, r: FloatArray, walls: dict[str, float], d_avg: float,
-               band: float = 0.8) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+def outer_sets(
+    x0: FloatArray, r: FloatArray, walls: dict[str, float], d_avg: float, band: float = 0.8
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Left- and right-most discs (within 0.25 D_avg of the extreme edge) of the middle band."""
     yc, h = 0.5 * (walls["ylo"] + walls["yhi"]), walls["yhi"] - walls["ylo"]
     mid = np.abs(x0[:, 1] - yc) <= 0.5 * band * h
@@ -181,8 +188,17 @@ def _rise(s: FloatArray) -> tuple[FloatArray, int, float]:
     return s, i, float(s[i])
 
 
-def slope(x: FloatArray, y: FloatArray, stress: FloatArray, kind: str, lo: float, hi: float,
-          *, ramp_end: int = 0, peak: float | None = None) -> float:
+def slope(
+    x: FloatArray,
+    y: FloatArray,
+    stress: FloatArray,
+    kind: str,
+    lo: float,
+    hi: float,
+    *,
+    ramp_end: int = 0,
+    peak: float | None = None,
+) -> float:
     """d y / d x by one window rule (``WINDOWS``); x, y relative to their first sample."""
     s, ipk, pk = _rise(stress)
     if peak is not None:
@@ -209,16 +225,23 @@ def slope(x: FloatArray, y: FloatArray, stress: FloatArray, kind: str, lo: float
     return float(np.polyfit(x[m], y[m], 1)[0])
 
 
-def all_windows(ea: FloatArray, el: FloatArray, stress: FloatArray, *, ramp_end: int = 0,
-                peak: float | None = None) -> dict[str, float]:
-    return {k: -slope(ea, el, stress, *v, ramp_end=ramp_end, peak=peak)
-            for k, v in WINDOWS.items()}
+def all_windows(
+    ea: FloatArray,
+    el: FloatArray,
+    stress: FloatArray,
+    *,
+    ramp_end: int = 0,
+    peak: float | None = None,
+) -> dict[str, float]:
+    return {k: -slope(ea, el, stress, *v, ramp_end=ramp_end, peak=peak) for k, v in WINDOWS.items()}
 
 
-def moduli(ea: FloatArray, stress: FloatArray, *, ramp_end: int = 0,
-           peak: float | None = None) -> dict[str, float]:
-    return {k: slope(ea, stress, stress, *v, ramp_end=ramp_end, peak=peak)
-            for k, v in WINDOWS.items()}
+def moduli(
+    ea: FloatArray, stress: FloatArray, *, ramp_end: int = 0, peak: float | None = None
+) -> dict[str, float]:
+    return {
+        k: slope(ea, stress, stress, *v, ramp_end=ramp_end, peak=peak) for k, v in WINDOWS.items()
+    }
 
 
 # ----------------------------------------------------------------------------------------------
@@ -239,29 +262,37 @@ def deck_ramp_steps(run: Path) -> int:
     return 0
 
 
-def analyse_ucs(run: Path, *, peak: float | None = None, d_avg: float | None = None,
-                with_moving: bool = True) -> dict[str, Any]:
+def analyse_ucs(
+    run: Path, *, peak: float | None = None, d_avg: float | None = None, with_moving: bool = True
+) -> dict[str, Any]:
     """Every nu / E estimator of one UCS run with ``traj.dump`` (see module doc)."""
     run = Path(run)
     ser = read_series(run / "timeseries.csv")
     status = read_status(run / "status.yaml")
-    spec = json.loads((Path(json.loads((run / "diag.json").read_text())["specimen"])
-                       / "specimen.json").read_text())
+    spec = json.loads(
+        (
+            Path(json.loads((run / "diag.json").read_text())["specimen"]) / "specimen.json"
+        ).read_text()
+    )
     walls = spec["walls"]
     d_avg = d_avg or spec["d_avg"]
     out: dict[str, Any] = {"run": str(run), "status": status.get("status")}
     sa, steps = ser["axial_stress"], ser["step"]
     ramp = ramp_end_index(steps, status, deck_ramp_steps(run))
     out["ramp_end_sample"] = ramp
-    out["ramp_end_fraction"] = float((sa[min(ramp, len(sa) - 1)] - sa[0])
-                                     / ((peak or sa.max()) - sa[0]))
-    out["series"] = {"nu": all_windows(ser["axial_strain_region"], ser["lateral_strain"], sa,
-                                       ramp_end=ramp, peak=peak),
-                     "nu_platen_axial": all_windows(ser["axial_strain"], ser["lateral_strain"],
-                                                    sa, ramp_end=ramp, peak=peak),
-                     "E": moduli(ser["axial_strain"], sa, ramp_end=ramp, peak=peak),
-                     "E_region": moduli(ser["axial_strain_region"], sa, ramp_end=ramp,
-                                        peak=peak)}
+    out["ramp_end_fraction"] = float(
+        (sa[min(ramp, len(sa) - 1)] - sa[0]) / ((peak or sa.max()) - sa[0])
+    )
+    out["series"] = {
+        "nu": all_windows(
+            ser["axial_strain_region"], ser["lateral_strain"], sa, ramp_end=ramp, peak=peak
+        ),
+        "nu_platen_axial": all_windows(
+            ser["axial_strain"], ser["lateral_strain"], sa, ramp_end=ramp, peak=peak
+        ),
+        "E": moduli(ser["axial_strain"], sa, ramp_end=ramp, peak=peak),
+        "E_region": moduli(ser["axial_strain_region"], sa, ramp_end=ramp, peak=peak),
+    }
     if not (run / "traj.dump").is_file():
         return out
     fsteps, data = read_dump(run / "traj.dump", 3)
@@ -287,21 +318,31 @@ def analyse_ucs(run: Path, *, peak: float | None = None, d_avg: float | None = N
         grads[name] = f
         ea, el = axial_lateral(f)
         res[name] = all_windows(ea, el, s_f, ramp_end=ramp_f, peak=peak)
-    fc = [gradients(x0[(np.hypot(*(x0 - [cx, cy]).T) <= rad)],
-                    x[:, np.hypot(*(x0 - [cx, cy]).T) <= rad]) for cx, cy, rad in circles(walls)]
+    fc = [
+        gradients(
+            x0[(np.hypot(*(x0 - [cx, cy]).T) <= rad)], x[:, np.hypot(*(x0 - [cx, cy]).T) <= rad]
+        )
+        for cx, cy, rad in circles(walls)
+    ]
     f3 = sum(fc) / 3.0
     grads["circ3"] = f3
     res["circ3"] = all_windows(*axial_lateral(f3), s_f, ramp_end=ramp_f, peak=peak)
     if with_moving:
-        fm = sum(moving_gradients(x, lambda p, c=c: np.hypot(*(p - [c[0], c[1]]).T) <= c[2])
-                 for c in circles(walls)) / 3.0
+        fm = (
+            sum(
+                moving_gradients(x, lambda p, c=c: np.hypot(*(p - [c[0], c[1]]).T) <= c[2])
+                for c in circles(walls)
+            )
+            / 3.0
+        )
         res["circ3u"] = all_windows(*axial_lateral(fm), s_f, ramp_end=ramp_f, peak=peak)
     lm, rm = outer_sets(x0, r, walls, d_avg)
     w0 = x0[rm, 0].mean() - x0[lm, 0].mean()
     el_out = -((x[:, rm, 0].mean(axis=1) - x[:, lm, 0].mean(axis=1)) - w0) / w0
     res["outer"] = all_windows(ea_platen, el_out, s_f, ramp_end=ramp_f, peak=peak)
-    res["outer_box"] = all_windows(axial_lateral(grads["box80"])[0], el_out, s_f,
-                                   ramp_end=ramp_f, peak=peak)
+    res["outer_box"] = all_windows(
+        axial_lateral(grads["box80"])[0], el_out, s_f, ramp_end=ramp_f, peak=peak
+    )
     out["frames"] = res
     out["n_frames"] = len(rows)
     out["n_outer"] = [int(lm.sum()), int(rm.sum())]
@@ -314,18 +355,23 @@ def analyse_ucs(run: Path, *, peak: float | None = None, d_avg: float | None = N
     u = u - u.mean(axis=0)
     na = u - xc @ grads["box80"][j].T
     out["nonaffine_rms_over_affine_rms"] = float(
-        np.sqrt((na**2).sum(axis=1).mean() / ((xc @ grads["box80"][j].T) ** 2).sum(axis=1).mean()))
+        np.sqrt((na**2).sum(axis=1).mean() / ((xc @ grads["box80"][j].T) ** 2).sum(axis=1).mean())
+    )
     return out
 
 
-def crack_stats(run: Path, fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0),
-                d_avg: float | None = None) -> dict[str, Any]:
+def crack_stats(
+    run: Path, fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0), d_avg: float | None = None
+) -> dict[str, Any]:
     """Element failures before given fractions of the peak: counts, modes, where."""
     run = Path(run)
     ser = read_series(run / "timeseries.csv")
     status = read_status(run / "status.yaml")
-    spec = json.loads((Path(json.loads((run / "diag.json").read_text())["specimen"])
-                       / "specimen.json").read_text())
+    spec = json.loads(
+        (
+            Path(json.loads((run / "diag.json").read_text())["specimen"]) / "specimen.json"
+        ).read_text()
+    )
     walls, d_avg = spec["walls"], d_avg or spec["d_avg"]
     txt = (run / "cracks.dump").read_text().split("ITEM: ENTRIES")[-1].split("\n", 1)[1].split()
     c = np.array(txt, dtype=float).reshape(-1, 7) if txt else np.zeros((0, 7))
@@ -337,14 +383,14 @@ def crack_stats(run: Path, fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
     for f in fractions:
         j = int(np.argmax(sa - sa[0] >= f * pk)) if f < 1 else ipk
         sel = c[c[:, 0] <= steps[j]]
-        near_platen = (np.minimum(sel[:, 6] - walls["ylo"], walls["yhi"] - sel[:, 6])
-                       < 2.0 * d_avg)
-        near_side = (np.minimum(sel[:, 5] - walls["xlo"], walls["xhi"] - sel[:, 5])
-                     < 1.0 * d_avg)
-        out[f"{int(100 * f)}"] = {"tensile": int((sel[:, 4] == 1).sum()),
-                                  "shear": int((sel[:, 4] == 2).sum()),
-                                  "near_platen": int(near_platen.sum()),
-                                  "near_side": int(near_side.sum())}
+        near_platen = np.minimum(sel[:, 6] - walls["ylo"], walls["yhi"] - sel[:, 6]) < 2.0 * d_avg
+        near_side = np.minimum(sel[:, 5] - walls["xlo"], walls["xhi"] - sel[:, 5]) < 1.0 * d_avg
+        out[f"{int(100 * f)}"] = {
+            "tensile": int((sel[:, 4] == 1).sum()),
+            "shear": int((sel[:, 4] == 2).sum()),
+            "near_platen": int(near_platen.sum()),
+            "near_side": int(near_side.sum()),
+        }
     return out
 
 
@@ -352,9 +398,16 @@ def crack_stats(run: Path, fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
 # affine (Voigt) estimate
 
 
-def affine_elastic(x: FloatArray, r: FloatArray, joints: NDArray[np.int64], emod: float,
-                   kratio: float, rmul: float, area: float, thickness: float = 1.0
-                   ) -> dict[str, float]:
+def affine_elastic(
+    x: FloatArray,
+    r: FloatArray,
+    joints: NDArray[np.int64],
+    emod: float,
+    kratio: float,
+    rmul: float,
+    area: float,
+    thickness: float = 1.0,
+) -> dict[str, float]:
     """Voigt (affine, no spin) plane moduli of a flat-joint network: E_y, E_x, nu_yx, nu_xy.
 
     Per joint: K_n = emod/(R_i+R_j) 2 rmul min(R_i,R_j) t, K_s = K_n/kratio (interface normal
@@ -371,16 +424,27 @@ def affine_elastic(x: FloatArray, r: FloatArray, joints: NDArray[np.int64], emod
     ks = kn / kratio
     # Voigt vectors of n n and sym(t n) (engineering shear: the xy entry doubled)
     nn = np.column_stack([n[:, 0] ** 2, n[:, 1] ** 2, 2 * n[:, 0] * n[:, 1]])
-    tn = np.column_stack([t[:, 0] * n[:, 0], t[:, 1] * n[:, 1], t[:, 0] * n[:, 1] + t[:, 1] * n[:, 0]])
+    tn = np.column_stack(
+        [t[:, 0] * n[:, 0], t[:, 1] * n[:, 1], t[:, 0] * n[:, 1] + t[:, 1] * n[:, 0]]
+    )
     # energy 1/2 e^T C e with e = (exx, eyy, gxy): n.eps.n = nn' . e with nn' = (nx^2, ny^2, nxny)
     nn_e = nn * np.array([1, 1, 0.5])
     tn_e = tn * np.array([1, 1, 0.5])
-    c = (np.einsum("k,ka,kb->ab", d**2 * kn, nn_e, nn_e)
-         + np.einsum("k,ka,kb->ab", d**2 * ks, tn_e, tn_e)) / (area * thickness)
+    c = (
+        np.einsum("k,ka,kb->ab", d**2 * kn, nn_e, nn_e)
+        + np.einsum("k,ka,kb->ab", d**2 * ks, tn_e, tn_e)
+    ) / (area * thickness)
     s = np.linalg.inv(c)
-    return {"E_y": 1.0 / s[1, 1], "E_x": 1.0 / s[0, 0], "nu_yx": -s[0, 1] / s[1, 1],
-            "nu_xy": -s[0, 1] / s[0, 0], "C11": c[0, 0], "C22": c[1, 1], "C12": c[0, 1],
-            "C33": c[2, 2]}
+    return {
+        "E_y": 1.0 / s[1, 1],
+        "E_x": 1.0 / s[0, 0],
+        "nu_yx": -s[0, 1] / s[1, 1],
+        "nu_xy": -s[0, 1] / s[0, 0],
+        "C11": c[0, 0],
+        "C22": c[1, 1],
+        "C12": c[0, 1],
+        "C33": c[2, 2],
+    }
 
 
 def crack_damage_regions(run: Path) -> dict[str, float]:
@@ -390,13 +454,18 @@ def crack_damage_regions(run: Path) -> dict[str, float]:
 
     run = Path(run)
     ser = read_series(run / "timeseries.csv")
-    spec = json.loads((Path(json.loads((run / "diag.json").read_text())["specimen"])
-                       / "specimen.json").read_text())
+    spec = json.loads(
+        (
+            Path(json.loads((run / "diag.json").read_text())["specimen"]) / "specimen.json"
+        ).read_text()
+    )
     walls = spec["walls"]
     sa, steps = ser["axial_stress"], ser["step"]
     ipk = int(np.argmax(sa))
-    out = {"series": measure.crack_damage_stress(sa[: ipk + 1],
-                                                 ser["volumetric_strain"][: ipk + 1]) / sa[ipk]}
+    out = {
+        "series": measure.crack_damage_stress(sa[: ipk + 1], ser["volumetric_strain"][: ipk + 1])
+        / sa[ipk]
+    }
     fsteps, data = read_dump(run / "traj.dump", 3)
     _, ref = read_dump(run / "ref_all.dump", 4)
     x0, r = ref[0][:, 1:3], ref[0][:, 3]
@@ -412,5 +481,7 @@ def crack_damage_regions(run: Path) -> dict[str, float]:
     lm, rm = outer_sets(x0, r, walls, spec["d_avg"])
     w0 = x0[rm, 0].mean() - x0[lm, 0].mean()
     el_out = -((x[:, rm, 0].mean(axis=1) - x[:, lm, 0].mean(axis=1)) - w0) / w0
-    out["outer_platen"] = measure.crack_damage_stress(s_f, ser["axial_strain"][rows] + el_out) / sa[ipk]
+    out["outer_platen"] = (
+        measure.crack_damage_stress(s_f, ser["axial_strain"][rows] + el_out) / sa[ipk]
+    )
     return out

@@ -12,6 +12,7 @@ platens, measurement region), not a model of rock.
 The template specimen gives specimen.json's packing and the other keys; positions, radii,
 joints, walls and counts are replaced.
 """
+
 import argparse
 import json
 import math
@@ -50,21 +51,35 @@ for j in range(ny):
 x = np.array(pts)
 pairs = []
 for (i, j), k in idx.items():
-    nb = [(i + 1, j)] + ([(i, j + 1), (i - 1, j + 1)] if j % 2 == 0 else [(i, j + 1), (i + 1, j + 1)])
+    nb = [(i + 1, j)] + (
+        [(i, j + 1), (i - 1, j + 1)] if j % 2 == 0 else [(i, j + 1), (i + 1, j + 1)]
+    )
     pairs += [tuple(sorted((k, idx[q]))) for q in nb if q in idx]
 pairs = np.array(sorted(pairs), dtype=np.int64)
 walls = Walls(0.0, 2 * r * a.nx + r, 0.0, r + math.sqrt(3) * r * (ny - 1) + r)
-js = JointSet(pairs=pairs, types=np.full(len(pairs), BOND_BONDED), gaps=np.zeros(len(pairs)),
-              installation_gap=0.0)
+js = JointSet(
+    pairs=pairs,
+    types=np.full(len(pairs), BOND_BONDED),
+    gaps=np.zeros(len(pairs)),
+    installation_gap=0.0,
+)
 a.out.mkdir(parents=True, exist_ok=True)
 rad = np.full(len(x), r)
 dens = info["packing"]["density"]
 for name in (VESSEL_FILE, FREE_FILE):
     write_data_file(a.out / name, x, rad, dens, _box(walls), js, title="triangular lattice")
-info.update({"walls": walls.to_dict(), "n_particles": len(x), "n_joints": len(pairs),
-             "n_bonded": len(pairs), "porosity": 1 - len(x) * math.pi * r * r / (walls.width * walls.height),
-             "joint_coordination": 2 * len(pairs) / len(x),
-             "bcn": 2 * info["packing"]["nr"] * len(pairs) / len(x), "d_avg": 2 * r,
-             "note": "triangular lattice written by bench/nu_lattice.py"})
+info.update(
+    {
+        "walls": walls.to_dict(),
+        "n_particles": len(x),
+        "n_joints": len(pairs),
+        "n_bonded": len(pairs),
+        "porosity": 1 - len(x) * math.pi * r * r / (walls.width * walls.height),
+        "joint_coordination": 2 * len(pairs) / len(x),
+        "bcn": 2 * info["packing"]["nr"] * len(pairs) / len(x),
+        "d_avg": 2 * r,
+        "note": "triangular lattice written by bench/nu_lattice.py",
+    }
+)
 (a.out / SPECIMEN_FILE).write_text(json.dumps(info, indent=1))
 print(f"{len(x)} discs ({a.nx} x {ny}), {len(pairs)} joints, r = {r:.4g} m, walls {walls}")

@@ -46,38 +46,52 @@ from fjcal.specimen import load_specimen
 log = logging.getLogger("bench.nu_run")
 
 VARIANTS = ("freeze_rotation", "no_pair", "resmode1")
-_ZERO_MARK = {"ucs": "variable        sa equal 0.5*(v_top_sig+v_bottom_sig)",
-              "tension": "variable        ea equal (v_sep-v_L0)/v_L0"}
+_ZERO_MARK = {
+    "ucs": "variable        sa equal 0.5*(v_top_sig+v_bottom_sig)",
+    "tension": "variable        ea equal (v_sep-v_L0)/v_L0",
+}
 
 
-def patch_deck(text: str, test: str, *, dump_every: int, joint_every: int,
-               variants: tuple[str, ...]) -> str:
+def patch_deck(
+    text: str, test: str, *, dump_every: int, joint_every: int, variants: tuple[str, ...]
+) -> str:
     """The deck text with the diagnostic outputs and model variants (see the module doc)."""
     mark = _ZERO_MARK[test]
     if mark not in text:
         raise SystemExit(f"deck of {test}: marker line {mark!r} not found; template changed?")
     extra = [mark, "# ---- nu_run diagnostics ----"]
-    extra.append("write_dump      all custom ${run_dir}/ref_all.dump id x y radius "
-                 "modify sort id format float %.17g")
-    extra.append("write_dump      all local ${run_dir}/joints0.dump c_joint_atoms[1] "
-                 "c_joint_atoms[2] c_joint_atoms[3] c_jdiag[1] c_jdiag[2] c_jdiag[3] c_jdiag[4] "
-                 "c_jdiag[5] c_jdiag[6] c_jdiag[7]")
+    extra.append(
+        "write_dump      all custom ${run_dir}/ref_all.dump id x y radius "
+        "modify sort id format float %.17g"
+    )
+    extra.append(
+        "write_dump      all local ${run_dir}/joints0.dump c_joint_atoms[1] "
+        "c_joint_atoms[2] c_joint_atoms[3] c_jdiag[1] c_jdiag[2] c_jdiag[3] c_jdiag[4] "
+        "c_jdiag[5] c_jdiag[6] c_jdiag[7]"
+    )
     if dump_every:
         extra.append(f"dump            traj all custom {dump_every} ${{run_dir}}/traj.dump id x y")
         extra.append("dump_modify     traj sort id format float %.12g")
     if joint_every:
-        extra.append(f"dump            jtraj all local {joint_every} ${{run_dir}}/jtraj.dump "
-                     "c_joint_atoms[1] c_joint_atoms[2] c_jdiag[1] c_jdiag[2] c_jdiag[3] "
-                     "c_jdiag[4] c_jdiag[5] c_jdiag[6] c_jdiag[7]")
+        extra.append(
+            f"dump            jtraj all local {joint_every} ${{run_dir}}/jtraj.dump "
+            "c_joint_atoms[1] c_joint_atoms[2] c_jdiag[1] c_jdiag[2] c_jdiag[3] "
+            "c_jdiag[4] c_jdiag[5] c_jdiag[6] c_jdiag[7]"
+        )
     if "freeze_rotation" in variants:
         group = "all" if test == "ucs" else "mobile"
-        extra += ["unfix           integrate", f"fix             integrate {group} nve",
-                  "set             group all omega 0.0 0.0 0.0"]
+        extra += [
+            "unfix           integrate",
+            f"fix             integrate {group} nve",
+            "set             group all omega 0.0 0.0 0.0",
+        ]
     text = text.replace(mark, "\n".join(extra), 1)
     cmark = "compute         joint_force all bond/local"
     if cmark not in text:
         raise SystemExit("deck: compute joint_force line not found")
-    text = text.replace(cmark, "compute         jdiag all bond/local b1 b2 b3 b4 b5 b6 b7\n" + cmark, 1)
+    text = text.replace(
+        cmark, "compute         jdiag all bond/local b1 b2 b3 b4 b5 b6 b7\n" + cmark, 1
+    )
     if "no_pair" in variants:
         line = "neigh_modify    delay 0"
         if line not in text:
@@ -132,16 +146,23 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("dump_every", "joint_every"):
         n = getattr(args, name)
         if n and n % loading.sample_every:
-            raise SystemExit(f"--{name.replace('_', '-')} {n}: must be a multiple of "
-                             f"sample_every {loading.sample_every}")
+            raise SystemExit(
+                f"--{name.replace('_', '-')} {n}: must be a multiple of "
+                f"sample_every {loading.sample_every}"
+            )
 
     original = deck_mod.render_template
     calls = []
 
     def patched(test: str, context):  # type: ignore[no-untyped-def]
         calls.append(test)
-        return patch_deck(original(test, context), test, dump_every=args.dump_every,
-                          joint_every=args.joint_every, variants=variants)
+        return patch_deck(
+            original(test, context),
+            test,
+            dump_every=args.dump_every,
+            joint_every=args.joint_every,
+            variants=variants,
+        )
 
     # every module that holds its own reference to the renderer (fjcal.lab.run renders the decks)
     import fjcal.lab.registry as registry_mod
@@ -156,17 +177,35 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     result = run(spec, micro, loading, args.out, **params)
     if not calls:
-        raise SystemExit("the deck patch was never applied (the renderer moved?): the variants "
-                         "and dumps asked for are not in this run")
-    info = {"specimen": str(args.specimen.resolve()), "case": str(args.case.resolve()),
-            "variants": list(variants), "rmul": spec.packing.rmul, "micro": micro.to_dict(),
-            "loading": loading.to_dict(), "seating": args.seating, "dump_every": args.dump_every,
-            "joint_every": args.joint_every, "success": result.success, "reason": result.reason,
-            "status": result.status, "wall_time": result.wall_time,
-            "specimen_seed": spec.seed}
+        raise SystemExit(
+            "the deck patch was never applied (the renderer moved?): the variants "
+            "and dumps asked for are not in this run"
+        )
+    info = {
+        "specimen": str(args.specimen.resolve()),
+        "case": str(args.case.resolve()),
+        "variants": list(variants),
+        "rmul": spec.packing.rmul,
+        "micro": micro.to_dict(),
+        "loading": loading.to_dict(),
+        "seating": args.seating,
+        "dump_every": args.dump_every,
+        "joint_every": args.joint_every,
+        "success": result.success,
+        "reason": result.reason,
+        "status": result.status,
+        "wall_time": result.wall_time,
+        "specimen_seed": spec.seed,
+    }
     (args.out / "diag.json").write_text(json.dumps(info, indent=1), encoding="utf-8")
-    log.info("%s %s: success %s (%s), %.0f s", args.test, args.out, result.success,
-             result.reason, result.wall_time)
+    log.info(
+        "%s %s: success %s (%s), %.0f s",
+        args.test,
+        args.out,
+        result.success,
+        result.reason,
+        result.wall_time,
+    )
     return 0
 
 

@@ -6,6 +6,7 @@ Rows: the package's time series (box80) and, with traj.dump, circ3, all, outer (
 region and the platen-strain variant, plus the crack counts). A run's optional peak replaces its
 own (runs stopped early, or without breakage, measured against the Table 5 run's peak).
 """
+
 import argparse
 import json
 import math
@@ -29,14 +30,20 @@ for arg in args.runs:
         rows["series_platen_ea"] = a["series"]["nu_platen_axial"]
         rows.update(a.get("frames", {}))
     else:
-        rows.update({k: v for k, v in a.get("frames", {}).items() if k in ("circ3", "all", "outer")})
+        rows.update(
+            {k: v for k, v in a.get("frames", {}).items() if k in ("circ3", "all", "outer")}
+        )
     for i, (name, d) in enumerate(rows.items()):
         label = Path(run).name if i == 0 else ""
         print(f"{label:24s} {'nu ' + name:16s}" + "".join(f"{d[k]:8.4f}" for k in keys))
     for name in ("E", "E_region"):
-        print(f"{'':24s} {name + ' (GPa)':16s}"
-              + "".join(f"{a['series'][name][k] / 1e9:8.3f}" for k in keys))
-    print(f"{'':24s} non-affine / affine displacement rms at 50 %: "
-          f"{a.get('nonaffine_rms_over_affine_rms', math.nan):.3f}")
+        print(
+            f"{'':24s} {name + ' (GPa)':16s}"
+            + "".join(f"{a['series'][name][k] / 1e9:8.3f}" for k in keys)
+        )
+    print(
+        f"{'':24s} non-affine / affine displacement rms at 50 %: "
+        f"{a.get('nonaffine_rms_over_affine_rms', math.nan):.3f}"
+    )
     if args.all:
         print(json.dumps(crack_stats(Path(run))))

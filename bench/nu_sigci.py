@@ -38,8 +38,14 @@ from nu_estimators import deck_ramp_steps, ramp_end_index, read_series, read_sta
 from fjcal import measure
 
 
-def tangent_nu_onset(sa: np.ndarray, ea: np.ndarray, el: np.ndarray, ipk: int,
-                     factor: float = 1.10, width: float = 0.05) -> float:
+def tangent_nu_onset(
+    sa: np.ndarray,
+    ea: np.ndarray,
+    el: np.ndarray,
+    ipk: int,
+    factor: float = 1.10,
+    width: float = 0.05,
+) -> float:
     s = sa[: ipk + 1] - sa[0]
     pk = s[-1]
     f = s / pk
@@ -66,8 +72,11 @@ def detectors(run: Path) -> dict[str, float]:
     res = json.loads((run / "result.json").read_text())
     sa, ea, el = s["axial_stress"], s["axial_strain_region"], s["lateral_strain"]
     steps = s["step"]
-    ipk = int(np.flatnonzero(steps == status["peak_step"])[0]) if np.any(
-        steps == status["peak_step"]) else int(np.argmax(sa))
+    ipk = (
+        int(np.flatnonzero(steps == status["peak_step"])[0])
+        if np.any(steps == status["peak_step"])
+        else int(np.argmax(sa))
+    )
     n = ipk + 1
     pk = sa[ipk]
     ramp = ramp_end_index(steps, status, deck_ramp_steps(run))
@@ -103,8 +112,9 @@ def detectors(run: Path) -> dict[str, float]:
     if math.isfinite(sci):
         j = int(np.argmax(sa[:n] >= sci))
         out["pkg_trigger_cracks"] = float(c[j])
-        gained = ((s["top_contacts"][k0:j + 1].max() - s["top_contacts"][k0])
-                  + (s["bottom_contacts"][k0:j + 1].max() - s["bottom_contacts"][k0]))
+        gained = (s["top_contacts"][k0 : j + 1].max() - s["top_contacts"][k0]) + (
+            s["bottom_contacts"][k0 : j + 1].max() - s["bottom_contacts"][k0]
+        )
         out["pkg_trigger_platen_contacts_gained"] = float(gained)
     return out
 

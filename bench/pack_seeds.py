@@ -44,10 +44,15 @@ def pack_seed(packing, seed: int) -> dict:
         except (PackingError, SpecimenError) as exc:
             row["error"] = str(exc)
         else:
-            row.update(iterations=spec.iterations, steps=spec.info["steps"],
-                       porosity=spec.porosity, n_particles=spec.n_particles,
-                       sigma_m=spec.sigma_m, bcn=spec.bcn,
-                       radius_scale=spec.info["radius_scale"])
+            row.update(
+                iterations=spec.iterations,
+                steps=spec.info["steps"],
+                porosity=spec.porosity,
+                n_particles=spec.n_particles,
+                sigma_m=spec.sigma_m,
+                bcn=spec.bcn,
+                radius_scale=spec.info["radius_scale"],
+            )
     row["time"] = time.perf_counter() - start
     return row
 
@@ -74,17 +79,23 @@ def main(argv: list[str] | None = None) -> int:
         if "error" in row:
             print(f"seed {seed}: FAILED after {row['time']:.1f} s: {row['error']}")
         else:
-            print(f"seed {seed}: {row['iterations']} iterations, {row['steps']} steps, "
-                  f"porosity {row['porosity']:.4f}, {row['n_particles']} discs, "
-                  f"sigma_m {row['sigma_m']:.5g} Pa, {row['time']:.1f} s")
+            print(
+                f"seed {seed}: {row['iterations']} iterations, {row['steps']} steps, "
+                f"porosity {row['porosity']:.4f}, {row['n_particles']} discs, "
+                f"sigma_m {row['sigma_m']:.5g} Pa, {row['time']:.1f} s"
+            )
     good = [r for r in rows if "error" not in r]
-    print(f"R = {packing.resolution}: {len(rows) - len(good)} of {len(rows)} seeds failed; "
-          f"total {sum(r['time'] for r in rows):.0f} s")
+    print(
+        f"R = {packing.resolution}: {len(rows) - len(good)} of {len(rows)} seeds failed; "
+        f"total {sum(r['time'] for r in rows):.0f} s"
+    )
     if len(good) >= 2:
         por = [r["porosity"] for r in good]
         its = [r["iterations"] for r in good]
-        print(f"porosity {statistics.mean(por):.4f} +- {statistics.stdev(por):.4f}, "
-              f"iterations mean {statistics.mean(its):.1f} max {max(its)}")
+        print(
+            f"porosity {statistics.mean(por):.4f} +- {statistics.stdev(por):.4f}, "
+            f"iterations mean {statistics.mean(its):.1f} max {max(its)}"
+        )
     return 1 if len(good) < len(rows) else 0
 
 

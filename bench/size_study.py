@@ -61,8 +61,12 @@ def _task(args: tuple[str, str, str, str, str]) -> dict:
     if not result.success:
         return {"test": test, "success": False, "reason": result.reason}
     keys = ("E", "nu", "sigma_c") if test == "ucs" else ("sigma_t",)
-    return {"test": test, "success": True, "wall_time": result.wall_time,
-            **{k: getattr(result, k) for k in keys}}
+    return {
+        "test": test,
+        "success": True,
+        "wall_time": result.wall_time,
+        **{k: getattr(result, k) for k in keys},
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,8 +110,9 @@ def main(argv: list[str] | None = None) -> int:
             data["packing"] = {**data["packing"], "width": w, "height": 2.0 * w}
             case_file.write_text(yaml.safe_dump(data, sort_keys=False))
         for test in ("ucs", "tension"):
-            tasks.append((test, str(case_file), str(args.micro or ""), str(d / "specimen"),
-                          str(d / test)))
+            tasks.append(
+                (test, str(case_file), str(args.micro or ""), str(d / "specimen"), str(d / test))
+            )
             index.append((w, seed))
     executor.barrier()
     costs = [1.0 if t[0] == "ucs" else 0.5 for t in tasks]
@@ -128,8 +133,10 @@ def main(argv: list[str] | None = None) -> int:
 
     from scipy import stats
 
-    print(f"\n{case.name}: R = {case.packing.resolution}, step strain "
-          f"{case.loading.step_strain:g}, widths {args.widths} m (H = 2W), seeds {args.seeds}")
+    print(
+        f"\n{case.name}: R = {case.packing.resolution}, step strain "
+        f"{case.loading.step_strain:g}, widths {args.widths} m (H = 2W), seeds {args.seeds}"
+    )
     print(f"{'W (mm)':>7s} {'discs':>6s} " + " ".join(f"{k:>18s}" for k in PROPS))
     groups: dict[str, list[list[float]]] = {k: [] for k in PROPS}
     for w in args.widths:
@@ -147,9 +154,13 @@ def main(argv: list[str] | None = None) -> int:
         means = [sum(g) / len(g) for g in groups[k] if g]
         pooled = sum(means) / len(means)
         spread = (max(means) - min(means)) / pooled
-        p_value = stats.f_oneway(*groups[k]).pvalue if all(len(g) > 1 for g in groups[k]) else math.nan
-        print(f"{k:8s} largest difference of width means {100 * spread:5.2f} % of the mean; "
-              f"ANOVA p = {p_value:.2f}")
+        p_value = (
+            stats.f_oneway(*groups[k]).pvalue if all(len(g) > 1 for g in groups[k]) else math.nan
+        )
+        print(
+            f"{k:8s} largest difference of width means {100 * spread:5.2f} % of the mean; "
+            f"ANOVA p = {p_value:.2f}"
+        )
         rows[f"summary:{k}"] = {"spread": spread, "p_value": p_value}
     failed = [key for key, r in rows.items() if "failed" in r]
     if failed:

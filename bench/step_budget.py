@@ -90,8 +90,12 @@ def phase_bounds(status: Mapping[str, Any], ramp_steps: int) -> dict[str, tuple[
     end = int(status["step"])
     load0 = int(status.get("load_step0", -1))
     if load0 < 0:  # ended in the servo phase
-        return {"servo": (0, end), "ramp": (end, end), "to_peak": (end, end),
-                "post_peak": (end, end)}
+        return {
+            "servo": (0, end),
+            "ramp": (end, end),
+            "to_peak": (end, end),
+            "post_peak": (end, end),
+        }
     peak = int(status.get("peak_step", end))
     ramp_end = min(load0 + ramp_steps, end)
     peak = min(max(peak, load0), end)
@@ -176,8 +180,15 @@ def _accepts(test: str, params: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in params.items() if k in known}
 
 
-def run_or_read(kind: str, spec: Any, case: Case, loading: Loading, out: Path,
-                params: Mapping[str, Any], sigma3: float | None = None) -> Any:
+def run_or_read(
+    kind: str,
+    spec: Any,
+    case: Case,
+    loading: Loading,
+    out: Path,
+    params: Mapping[str, Any],
+    sigma3: float | None = None,
+) -> Any:
     """One test with the timer breakdown (read back if it finished here with the same inputs)."""
     from fjcal.lab import run_tension, run_triaxial_stage, run_ucs
     from fjcal.lab.results import read_result
@@ -196,8 +207,9 @@ def run_or_read(kind: str, spec: Any, case: Case, loading: Loading, out: Path,
     elif kind == "tension":
         result = run_tension(spec, case.micro, loading, out, seed=case.seed, **p)
     else:
-        result = run_triaxial_stage(spec, case.micro, loading, float(sigma3), out, seed=case.seed,
-                                    **p)
+        result = run_triaxial_stage(
+            spec, case.micro, loading, float(sigma3), out, seed=case.seed, **p
+        )
     (out / "params.json").write_text(json.dumps(dict(params)))
     log.info("%s in %s: %.1f s", kind, out, time.perf_counter() - start)
     return result
@@ -205,8 +217,11 @@ def run_or_read(kind: str, spec: Any, case: Case, loading: Loading, out: Path,
 
 def table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     """The budget as text: steps and loop seconds per phase, between-run time."""
-    head = (f"{'test':>16s} {'steps':>9s} | " + " | ".join(f"{p:>16s}" for p in PHASES)
-            + f" | {'between runs':>22s} | {'wall s':>7s}")
+    head = (
+        f"{'test':>16s} {'steps':>9s} | "
+        + " | ".join(f"{p:>16s}" for p in PHASES)
+        + f" | {'between runs':>22s} | {'wall s':>7s}"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
         name = r["test"] + (f" {r['sigma3'] / 1e6:.2f}" if r.get("sigma3") is not None else "")
@@ -216,17 +231,25 @@ def table(rows: Sequence[Mapping[str, Any]]) -> list[str]:
             share = ph["steps"] / max(r["steps"], 1)
             cells.append(f"{ph['steps'] / 1e3:8.0f}k {100 * share:5.1f}%")
         between = f"{r['between']:7.1f} s {1e3 * r['between_per_chunk']:6.2f} ms/ch"
-        lines.append(f"{name:>16s} {r['steps']:9d} | " + " | ".join(f"{c:>16s}" for c in cells)
-                     + f" | {between:>22s} | {r['wall']:7.1f}")
-    lines.append("(steps per phase and share of the test's steps; between runs: wall time "
-                 "less LAMMPS loop time, total and per chunk of sample_every steps)")
+        lines.append(
+            f"{name:>16s} {r['steps']:9d} | "
+            + " | ".join(f"{c:>16s}" for c in cells)
+            + f" | {between:>22s} | {r['wall']:7.1f}"
+        )
+    lines.append(
+        "(steps per phase and share of the test's steps; between runs: wall time "
+        "less LAMMPS loop time, total and per chunk of sample_every steps)"
+    )
     lines.append("loop time shares per phase:")
     for r in rows:
         name = r["test"] + (f" {r['sigma3'] / 1e6:.2f}" if r.get("sigma3") is not None else "")
         parts = [f"{p} {100 * r['phases'][p]['loop'] / r['wall']:5.1f}%" for p in PHASES]
-        lines.append(f"  {name:>16s}: " + ", ".join(parts)
-                     + f", between runs {100 * r['between'] / r['wall']:5.1f}%  "
-                     f"({1e6 * r['loop_per_step']:.1f} us/step in the loop)")
+        lines.append(
+            f"  {name:>16s}: "
+            + ", ".join(parts)
+            + f", between runs {100 * r['between'] / r['wall']:5.1f}%  "
+            f"({1e6 * r['loop_per_step']:.1f} us/step in the loop)"
+        )
     return lines
 
 
@@ -241,8 +264,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("-v", "--verbose", action="store_true")
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(asctime)s %(name)s: %(message)s",
+        datefmt="%H:%M:%S",
+    )
 
     from fjcal.lab import triaxial_sigma3
     from fjcal.lab.run import read_status
@@ -273,15 +299,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     for kind, sigma3, out in jobs:
         result = run_or_read(kind, spec, case, loading, out, params, sigma3)
         extra = {"sigma3": sigma3} if sigma3 is not None else {}
-        ctx = deck_context(kind, spec, case.micro, loading, out, **extra,
-                           **_accepts(kind, params))
+        ctx = deck_context(kind, spec, case.micro, loading, out, **extra, **_accepts(kind, params))
         rows.append(budget(result, ctx, read_status(out / "status.yaml")))
-        rows[-1]["macro"] = {k: v for k, v in result.macro().items()
-                             if isinstance(v, (int, float))} if result.success else {}
+        rows[-1]["macro"] = (
+            {k: v for k, v in result.macro().items() if isinstance(v, (int, float))}
+            if result.success
+            else {}
+        )
         (args.out / "budget.json").write_text(json.dumps(rows, indent=1, default=str))
-    print(f"case {case.name}: {spec.n_particles} discs, {spec.n_joints} joints, step_strain "
-          f"{loading.step_strain:.3g}, timestep_factor {loading.timestep_factor:g}, "
-          f"sample_every {loading.sample_every}, load {os.getloadavg()[0]:.1f}")
+    print(
+        f"case {case.name}: {spec.n_particles} discs, {spec.n_joints} joints, step_strain "
+        f"{loading.step_strain:.3g}, timestep_factor {loading.timestep_factor:g}, "
+        f"sample_every {loading.sample_every}, load {os.getloadavg()[0]:.1f}"
+    )
     print("\n".join(table(rows)))
     return 0
 

@@ -131,17 +131,23 @@ def build_parser() -> argparse.ArgumentParser:
         "lab tests, calibrate micro-properties.",
     )
     parser.add_argument("--version", action="version", version=f"fjcal {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true",
-                        help="debug logging and tracebacks")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging and tracebacks")
     parser.add_argument("-q", "--quiet", action="store_true", help="warnings and errors only")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("pack", help="grain-scaling packing and flat-joint installation")
     p.add_argument("case", type=Path, help="case file (YAML)")
-    p.add_argument("--out", type=Path, required=True,
-                   help="specimen directory to write (new or empty, unless --force)")
-    p.add_argument("--force", action="store_true",
-                   help="write into an --out that already holds files (same names overwritten)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="specimen directory to write (new or empty, unless --force)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an --out that already holds files (same names overwritten)",
+    )
     p.add_argument("--resolution", type=_positive_int, help="override packing.resolution")
     p.add_argument("--seed", type=_nonnegative_int, help="override the case seed")
     p.add_argument("--max-particles", type=_positive_int, help=_MAX_PARTICLES_HELP)
@@ -149,7 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
     from fjcal.lab import TESTS
 
     t = sub.add_parser(
-        "test", help="run one lab test on a packed specimen",
+        "test",
+        help="run one lab test on a packed specimen",
         description="Run one lab test on a packed specimen. To check a calibration, run "
         "`fjcal test ucs RUN/specimen --micro RUN/micro.yaml --out CHECK`: the loading settings "
         "and targets come from RUN/case.yaml (found beside --micro) and the seed is the "
@@ -164,10 +171,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="micro-properties: a case file, a calibration's micro.yaml, or a mapping of micro "
         "keys (anything else, e.g. specimen.json, is refused)",
     )
-    t.add_argument("--out", type=Path, required=True,
-                   help="run directory to write (new or empty, unless --force)")
-    t.add_argument("--force", action="store_true",
-                   help="write into an --out that already holds files (same names overwritten)")
+    t.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="run directory to write (new or empty, unless --force)",
+    )
+    t.add_argument(
+        "--force",
+        action="store_true",
+        help="write into an --out that already holds files (same names overwritten)",
+    )
     t.add_argument(
         "--case",
         type=Path,
@@ -175,25 +189,41 @@ def build_parser() -> argparse.ArgumentParser:
         "is a case file, else a case.yaml beside --micro or beside the specimen directory, as "
         "a calibration writes it; without any, the built-in loading defaults, with a warning)",
     )
-    t.add_argument("--sigma3", type=_stress(positive=False), action="append",
-                   help="triaxial: confining stress (Pa, >= 0); repeat for each stage (>= 2)")
     t.add_argument(
-        "--sigma-c", type=_stress(positive=True), dest="sigma_c",
+        "--sigma3",
+        type=_stress(positive=False),
+        action="append",
+        help="triaxial: confining stress (Pa, >= 0); repeat for each stage (>= 2)",
+    )
+    t.add_argument(
+        "--sigma-c",
+        type=_stress(positive=True),
+        dest="sigma_c",
         help="triaxial without --sigma3: the UCS (Pa) that spaces the stages over "
         "0..loading.sigma3_max_ratio*sigma_c (default: targets.sigma_c of the case file when "
         "it gives targets, else a UCS test run first in OUT/ucs)",
     )
     t.add_argument("--step-strain", type=float, help="override loading.step_strain")
-    t.add_argument("--seed", type=_nonnegative_int,
-                   help="override the seed (default: the specimen's, as in a calibration)")
-    t.add_argument("--progress", type=_seconds, default=_PROGRESS_SECONDS, metavar="SECONDS",
-                   help="seconds between progress lines while the test runs (strain, stress, "
-                   f"cracks, ETA; default {_PROGRESS_SECONDS:g}; 0: none)")
+    t.add_argument(
+        "--seed",
+        type=_nonnegative_int,
+        help="override the seed (default: the specimen's, as in a calibration)",
+    )
+    t.add_argument(
+        "--progress",
+        type=_seconds,
+        default=_PROGRESS_SECONDS,
+        metavar="SECONDS",
+        help="seconds between progress lines while the test runs (strain, stress, "
+        f"cracks, ETA; default {_PROGRESS_SECONDS:g}; 0: none)",
+    )
 
     c = sub.add_parser("calibrate", help="calibrate micro-properties to the case targets")
     c.add_argument("case", type=Path, help="case file (YAML) with targets")
     c.add_argument("--out", type=Path, required=True, help="run directory")
-    c.add_argument("--tolerance", type=_tolerance, help="relative tolerance per pair (default: case)")
+    c.add_argument(
+        "--tolerance", type=_tolerance, help="relative tolerance per pair (default: case)"
+    )
     c.add_argument("--method", choices=CALIBRATION_METHODS, help="root finder (default: case)")
     c.add_argument("--resume", action="store_true", help="continue a calibration in --out")
     c.add_argument(
@@ -235,17 +265,30 @@ def build_parser() -> argparse.ArgumentParser:
         help="write a case file from the parameter files of a FISHTank flat-jointed material",
     )
     f.add_argument(
-        "files", type=Path, nargs="+", metavar="FILE",
+        "files",
+        type=Path,
+        nargs="+",
+        metavar="FILE",
         help="FISHTank parameter files (mpParams, mvParams, ctParams, ttParams), read in order",
     )
     f.add_argument("--out", type=Path, required=True, help="case file to write (YAML)")
     f.add_argument("--force", action="store_true", help="overwrite an existing --out file")
     f.add_argument("--name", help="case name (default: cm_matName)")
     for command in sub.choices.values():  # also after the command: `fjcal test ... -v`
-        command.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
-                             help="debug logging and tracebacks")
-        command.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
-                             help="warnings and errors only")
+        command.add_argument(
+            "-v",
+            "--verbose",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="debug logging and tracebacks",
+        )
+        command.add_argument(
+            "-q",
+            "--quiet",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="warnings and errors only",
+        )
     return parser
 
 
@@ -254,12 +297,18 @@ class _Formatter(logging.Formatter):
     message of those levels, and an exception on the same line as ``(Type: message)``; with
     ``--verbose`` the level, the logger and full tracebacks."""
 
-    _PREFIX: ClassVar[dict[int, str]] = {logging.WARNING: "warning: ",
-                                         logging.ERROR: "error: ", logging.CRITICAL: "error: "}
+    _PREFIX: ClassVar[dict[int, str]] = {
+        logging.WARNING: "warning: ",
+        logging.ERROR: "error: ",
+        logging.CRITICAL: "error: ",
+    }
 
     def __init__(self, verbose: bool) -> None:
-        fmt = ("%(asctime)s %(levelname)s %(name)s: %(message)s" if verbose
-               else "%(asctime)s %(message)s")
+        fmt = (
+            "%(asctime)s %(levelname)s %(name)s: %(message)s"
+            if verbose
+            else "%(asctime)s %(message)s"
+        )
         super().__init__(fmt, datefmt="%H:%M:%S")
         self.verbose = verbose
 
@@ -298,9 +347,15 @@ def _claim(args: argparse.Namespace, folder: Path, *, new: bool, executor: Any =
     from fjcal.outdir import claim_output, command_line
 
     stack: contextlib.ExitStack = args.outputs
-    stack.enter_context(claim_output(folder, command=command_line(args.argv), new=new,
-                                     force=bool(getattr(args, "force", False)),
-                                     executor=executor))
+    stack.enter_context(
+        claim_output(
+            folder,
+            command=command_line(args.argv),
+            new=new,
+            force=bool(getattr(args, "force", False)),
+            executor=executor,
+        )
+    )
 
 
 def _load_case(path: Path, resolution: int | None, seed: int | None):
@@ -336,8 +391,9 @@ def cmd_pack(args: argparse.Namespace) -> int:
     case = _load_case(args.case, args.resolution, args.seed)
     _claim(args, args.out, new=True)  # a refused packing leaves no folder behind (outdir)
     start = time.perf_counter()
-    specimen = pack(case.packing, args.out, seed=case.seed, micro=case.micro,
-                    max_particles=_max_particles(args))
+    specimen = pack(
+        case.packing, args.out, seed=case.seed, micro=case.micro, max_particles=_max_particles(args)
+    )
     log.info(
         "specimen %s: %d particles, %d joints, B_CN %.2f, porosity %.3f (%.0f s)",
         specimen.directory,
@@ -379,8 +435,10 @@ def _found_case(args: argparse.Namespace):
     from fjcal.config import load_case
 
     seen: set[Path] = set()
-    for folder, what in ((Path(args.micro).parent, "--micro"),
-                         (Path(args.specimen).parent, "the specimen directory")):
+    for folder, what in (
+        (Path(args.micro).parent, "--micro"),
+        (Path(args.specimen).parent, "the specimen directory"),
+    ):
         candidate = folder / CASE_BESIDE
         key = candidate.resolve()
         if key in seen or not candidate.is_file():
@@ -409,12 +467,15 @@ def _test_inputs(args: argparse.Namespace) -> _TestInputs:
         log.warning("%s: %s", source.file, text)
     if args.test != "triaxial" and (args.sigma3 or args.sigma_c is not None):
         flag = "--sigma3" if args.sigma3 else "--sigma-c"
-        raise CaseError(f"{flag}: only the triaxial test takes it (test {args.test})",
-                        key=flag.lstrip("-"))
+        raise CaseError(
+            f"{flag}: only the triaxial test takes it (test {args.test})", key=flag.lstrip("-")
+        )
     if args.sigma3 is not None and len(args.sigma3) < 2:
-        raise CaseError(f"--sigma3 {args.sigma3[0]!r}: a triaxial series needs >= 2 confining "
-                        "stresses (repeat --sigma3), or none to space them from sigma_c",
-                        key="sigma3")
+        raise CaseError(
+            f"--sigma3 {args.sigma3[0]!r}: a triaxial series needs >= 2 confining "
+            "stresses (repeat --sigma3), or none to space them from sigma_c",
+            key="sigma3",
+        )
     specimen = load_specimen(args.specimen)
 
     case = None
@@ -431,16 +492,27 @@ def _test_inputs(args: argparse.Namespace) -> _TestInputs:
             log.warning("%s: %s", case.source, finding.text)
         loading = case.loading
         if "packing" in case.given and case.packing != specimen.packing:
-            diff = sorted(k for k, v in case.packing.to_dict().items()
-                          if specimen.packing.to_dict().get(k) != v)
-            log.warning("the specimen %s was not packed from the packing of %s (differs in "
-                        "%s)", args.specimen, case.source, ", ".join(diff))
+            diff = sorted(
+                k
+                for k, v in case.packing.to_dict().items()
+                if specimen.packing.to_dict().get(k) != v
+            )
+            log.warning(
+                "the specimen %s was not packed from the packing of %s (differs in %s)",
+                args.specimen,
+                case.source,
+                ", ".join(diff),
+            )
     else:
         loading = Loading()
         loading_from = "the built-in defaults"
-        log.warning("no case file (--case, or a %s beside --micro or the specimen): the loading "
-                    "settings are the built-in defaults (the Rewan case's, step_strain %g); "
-                    "give --case to run at a case's rate", CASE_BESIDE, loading.step_strain)
+        log.warning(
+            "no case file (--case, or a %s beside --micro or the specimen): the loading "
+            "settings are the built-in defaults (the Rewan case's, step_strain %g); "
+            "give --case to run at a case's rate",
+            CASE_BESIDE,
+            loading.step_strain,
+        )
     if args.step_strain is not None:
         loading = replace(loading, step_strain=args.step_strain)
         loading_from += ", step_strain from --step-strain"
@@ -460,11 +532,23 @@ def _test_inputs(args: argparse.Namespace) -> _TestInputs:
             sigma_c_source = f"targets.sigma_c of {case.source or loading_from}"
         for s3 in sigma3 or ():
             if 0.0 < s3 < _SIGMA3_TINY:
-                log.warning("--sigma3 %r Pa is a very small confining stress (MPa written as "
-                            "Pa? 2 MPa is 2e6)", s3)
-    return _TestInputs(specimen=specimen, micro=source.micro, loading=loading, seed=seed,
-                       case=case, loading_from=loading_from, seed_from=seed_from,
-                       sigma3=sigma3, sigma_c=sigma_c, sigma_c_source=sigma_c_source)
+                log.warning(
+                    "--sigma3 %r Pa is a very small confining stress (MPa written as "
+                    "Pa? 2 MPa is 2e6)",
+                    s3,
+                )
+    return _TestInputs(
+        specimen=specimen,
+        micro=source.micro,
+        loading=loading,
+        seed=seed,
+        case=case,
+        loading_from=loading_from,
+        seed_from=seed_from,
+        sigma3=sigma3,
+        sigma_c=sigma_c,
+        sigma_c_source=sigma_c_source,
+    )
 
 
 def cmd_test(args: argparse.Namespace) -> int:
@@ -472,20 +556,34 @@ def cmd_test(args: argparse.Namespace) -> int:
 
     inputs = _test_inputs(args)
     _claim(args, args.out, new=True)
-    log.info("micro-properties from %s; loading settings from %s; seed %d (%s)", args.micro,
-             inputs.loading_from, inputs.seed, inputs.seed_from)
+    log.info(
+        "micro-properties from %s; loading settings from %s; seed %d (%s)",
+        args.micro,
+        inputs.loading_from,
+        inputs.seed,
+        inputs.seed_from,
+    )
     options: dict[str, Any] = {}
     if args.test == "triaxial":  # the confining stresses, or sigma_c to space them
-        options = {"sigma3": inputs.sigma3, "sigma_c": inputs.sigma_c,
-                   "sigma_c_source": inputs.sigma_c_source}
+        options = {
+            "sigma3": inputs.sigma3,
+            "sigma_c": inputs.sigma_c,
+            "sigma_c_source": inputs.sigma_c_source,
+        }
     from fjcal.lab.progress import Progress
 
     case = inputs.case
     targets = case.targets if case is not None and "targets" in case.given else None
     progress = Progress(interval=args.progress, targets=targets) if args.progress else None
-    result = lab.TESTS[args.test].run(inputs.specimen, inputs.micro, inputs.loading,
-                                      Path(args.out), seed=inputs.seed, progress=progress,
-                                      **options)
+    result = lab.TESTS[args.test].run(
+        inputs.specimen,
+        inputs.micro,
+        inputs.loading,
+        Path(args.out),
+        seed=inputs.seed,
+        progress=progress,
+        **options,
+    )
     summary = {k: v for k, v in result.to_dict().items() if not isinstance(v, (dict, list))}
     log.info("%s: %s", args.test, json.dumps(summary, default=str))
     if result.run_dir is not None:
@@ -530,10 +628,15 @@ def _calibration_case(args: argparse.Namespace):
     from dataclasses import replace
 
     case = _load_case(args.case, args.resolution, args.seed)
-    changes = {key: value for key, value in (("method", args.method),
-                                               ("tolerance", args.tolerance),
-                                               ("replicates", args.replicates))
-               if value is not None}
+    changes = {
+        key: value
+        for key, value in (
+            ("method", args.method),
+            ("tolerance", args.tolerance),
+            ("replicates", args.replicates),
+        )
+        if value is not None
+    }
     if changes:
         case = replace(case, calibration=replace(case.calibration, **changes))
     return case
@@ -558,11 +661,17 @@ def cmd_calibrate(args: argparse.Namespace, executor) -> int:
     start = _warm_start(args.start, out, resume=args.resume, write=executor.is_root)
 
     def lab_for(level_case, level_dir: Path) -> LammpsLab:
-        return LammpsLab(level_case, level_dir, executor=executor, resume=args.resume,
-                         max_particles=max_particles)
+        return LammpsLab(
+            level_case,
+            level_dir,
+            executor=executor,
+            resume=args.resume,
+            max_particles=max_particles,
+        )
 
-    result = calibrate(case, lab_for, out, resume=args.resume, is_root=executor.is_root,
-                       start=start)
+    result = calibrate(
+        case, lab_for, out, resume=args.resume, is_root=executor.is_root, start=start
+    )
     if result.already_finished and (out / REPORT_MD).is_file():
         return EXIT_OK if result.converged else EXIT_FAILED  # calibrate() said so
     last = level_plan(case, out)[-1]
@@ -570,10 +679,15 @@ def cmd_calibrate(args: argparse.Namespace, executor) -> int:
     lab.prepare(result.replicates[:1] or None)
     write_calibration_report(result, lab, out, is_root=executor.is_root)
     if executor.is_root:
-        ses = {k: se / result.targets[k] for k, se in result.standard_errors.items()
-               if se is not None and k in result.errors}
-        errors = ", ".join(f"{k} {v:+.2%}" + (f" (SE {ses[k]:.2%})" if k in ses else "")
-                           for k, v in result.errors.items())
+        ses = {
+            k: se / result.targets[k]
+            for k, se in result.standard_errors.items()
+            if se is not None and k in result.errors
+        }
+        errors = ", ".join(
+            f"{k} {v:+.2%}" + (f" (SE {ses[k]:.2%})" if k in ses else "")
+            for k, v in result.errors.items()
+        )
         log.info(
             "calibration %s after %d lab evaluations in %.0f s: %s",
             "converged" if result.converged else f"NOT converged ({result.flag})",
@@ -601,7 +715,9 @@ def _ranks_per_test(executor, case, override: int | None):
         key = "parallel.ranks_per_test" if override is None else "--ranks-per-test"
         raise CaseError(
             f"{key} = {k}: must divide the number of MPI ranks ({executor.size}, MPI ranks per "
-            f"lab test); run under mpiexec -n N with N a multiple of {k}", key=key) from None
+            f"lab test); run under mpiexec -n N with N a multiple of {k}",
+            key=key,
+        ) from None
     return executor, replace(case, parallel=replace(case.parallel, ranks_per_test=k))
 
 
@@ -616,11 +732,15 @@ def cmd_report(args: argparse.Namespace) -> int:
         try:
             data = json.loads(summary.read_text(encoding="utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise CaseError(f"{summary}: not a valid calibration summary (not JSON: {exc})",
-                            key="run") from None
+            raise CaseError(
+                f"{summary}: not a valid calibration summary (not JSON: {exc})", key="run"
+            ) from None
         if not isinstance(data, dict) or "micro" not in data:
-            raise CaseError(f"{summary}: not a calibration summary (a JSON object with micro, "
-                            "macro, errors, ...)", key="run")
+            raise CaseError(
+                f"{summary}: not a calibration summary (a JSON object with micro, "
+                "macro, errors, ...)",
+                key="run",
+            )
     _claim(args, run, new=False)
     path = rewrite_report(run)
     log.info("report written to %s", path)
@@ -636,10 +756,18 @@ def cmd_import_fishtank(args: argparse.Namespace) -> int:
     for note in imported.not_reproduced:
         log.warning("not reproduced by fjcal: %s", note.line())
     if imported.skipped:
-        log.warning("%d statements not run (PFC commands, calls of FISHTank functions): listed "
-                    "in the header of %s", len(imported.skipped), args.out)
-    log.info("wrote %s (case %s; %d values converted with a change of convention, see its "
-             "header)", args.out, imported.case.name, len(imported.converted))
+        log.warning(
+            "%d statements not run (PFC commands, calls of FISHTank functions): listed "
+            "in the header of %s",
+            len(imported.skipped),
+            args.out,
+        )
+    log.info(
+        "wrote %s (case %s; %d values converted with a change of convention, see its header)",
+        args.out,
+        imported.case.name,
+        len(imported.converted),
+    )
     return EXIT_OK
 
 
@@ -661,8 +789,9 @@ def _failure(exc: BaseException) -> tuple[int, str]:
         return EXIT_FAILED, f"failed: {where}{exc.strerror or text}"
     if isinstance(exc, RuntimeError):  # LAMMPS, packing, MPI task errors
         return EXIT_FAILED, f"failed: {text}"
-    return EXIT_FAILED, (f"failed: {type(exc).__name__}: {text} (an internal error; --verbose "
-                         "shows the traceback)")
+    return EXIT_FAILED, (
+        f"failed: {type(exc).__name__}: {text} (an internal error; --verbose shows the traceback)"
+    )
 
 
 def _dispatch(args: argparse.Namespace, executor) -> int:
@@ -686,8 +815,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from fjcal.parallel import get_executor
 
     try:
-        executor = get_executor(getattr(args, "parallel", "serial") if args.command == "calibrate"
-                                else "serial")
+        executor = get_executor(
+            getattr(args, "parallel", "serial") if args.command == "calibrate" else "serial"
+        )
     except Exception as exc:
         _configure_logging(args.verbose, args.quiet)
         code, text = _failure(exc)

@@ -233,9 +233,7 @@ def _as_mapping(path: str, data: object, what: str) -> Mapping[Any, Any]:
     if data is None:
         return {}
     if not isinstance(data, Mapping):
-        raise CaseError(
-            f"{path} = {_show(data)}: must be a mapping of {what}", key=path
-        )
+        raise CaseError(f"{path} = {_show(data)}: must be a mapping of {what}", key=path)
     return data
 
 
@@ -353,12 +351,18 @@ class Packing(_Section):
             text = f"packing: H/W = {aspect:.6g} differs from the paper's H/W = {_PAPER_ASPECT:g}"
             out.append((logging.WARNING, text))
         if self.resolution < _PAPER_MIN_RESOLUTION:
-            text = (f"packing.resolution = {self.resolution:d} is below the paper's "
-                    f"R >= {_PAPER_MIN_RESOLUTION:d} (coarse specimen)")
+            text = (
+                f"packing.resolution = {self.resolution:d} is below the paper's "
+                f"R >= {_PAPER_MIN_RESOLUTION:d} (coarse specimen)"
+            )
             out.append((logging.INFO, text))
         if self.gapped_fraction > 0.0 and self.gap0_mean == 0.0:
-            out.append((logging.WARNING,
-                        "packing: gapped_fraction > 0 but gap0_mean = 0 (gaps are closed)"))
+            out.append(
+                (
+                    logging.WARNING,
+                    "packing: gapped_fraction > 0 but gap0_mean = 0 (gaps are closed)",
+                )
+            )
         return out
 
     @property
@@ -530,15 +534,16 @@ class Loading(_Section):
     step_strain: float = _param(1.1e-8, "float", "strain per step", gt=0, le=1e-3)
     timestep_factor: float = _param(0.5, "float", "dt / t_crit", gt=0, le=1)
     damping: float = _param(0.7, "float", "Cundall local damping coefficient", ge=0, lt=1)
-    platen_modulus_factor: float = _param(
-        1.15, "float", "wall modulus / micro.emod", ge=1, le=2
-    )
+    platen_modulus_factor: float = _param(1.15, "float", "wall modulus / micro.emod", ge=1, le=2)
     post_peak_drop: float = _param(
         0.2, "float", "fraction of peak stress lost before stopping", gt=0, lt=1
     )
     triaxial_post_peak_drop: float = _param(
-        0.1, "float", "fraction of peak deviator stress lost before a triaxial stage stops",
-        gt=0, lt=1,
+        0.1,
+        "float",
+        "fraction of peak deviator stress lost before a triaxial stage stops",
+        gt=0,
+        lt=1,
     )
     max_strain: float = _param(0.05, "float", "axial strain limit without a peak", gt=0, lt=1)
     sample_every: int = _param(200, "int", "steps between samples", ge=1)
@@ -548,12 +553,18 @@ class Loading(_Section):
         0.01, "float", "relative confining-stress tolerance", gt=0, lt=0.5
     )
     fast_factor: float = _param(
-        1.0, "float", "triaxial platen speed / quasi-static speed until the first cracks (1: off)",
-        ge=1, le=16,
+        1.0,
+        "float",
+        "triaxial platen speed / quasi-static speed until the first cracks (1: off)",
+        ge=1,
+        le=16,
     )
     fast_crack_fraction: float = _param(
-        0.001, "float", "share of the flat-joint elements broken since loading began that ends "
-        "the fast start", gt=0, lt=1,
+        0.001,
+        "float",
+        "share of the flat-joint elements broken since loading began that ends the fast start",
+        gt=0,
+        lt=1,
     )
 
     def drop_for(self, test: str) -> float:
@@ -567,8 +578,10 @@ class Loading(_Section):
         """Valid values that differ from the paper's practice, as (log level, text); see
         :meth:`Packing.advisories`."""
         if self.triaxial_stages < _PAPER_MIN_STAGES:
-            text = (f"loading.triaxial_stages = {self.triaxial_stages:d} is below the paper's "
-                    f"n >= {_PAPER_MIN_STAGES:d}")
+            text = (
+                f"loading.triaxial_stages = {self.triaxial_stages:d} is below the paper's "
+                f"n >= {_PAPER_MIN_STAGES:d}"
+            )
             return [(logging.INFO, text)]
         return []
 
@@ -644,8 +657,11 @@ class Level:
 
     def to_dict(self) -> dict[str, Any]:
         """The case-file mapping (keys left at their default are left out)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name in self.REQUIRED or getattr(self, f.name) is not None}
+        return {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name in self.REQUIRED or getattr(self, f.name) is not None
+        }
 
 
 _LEVEL_ORDER: tuple[tuple[str, int, str], ...] = (
@@ -672,8 +688,11 @@ class CalibrationSettings(_Section):
         1, "int", "packings every evaluation runs on, seeds seed + k", ge=1, le=SEED_SPAN
     )
     verify_replicates: int = _param(
-        3, "int", "held-out packings of the verification, seeds seed + 1000 + j; 0: off",
-        ge=0, le=SEED_SPAN,
+        3,
+        "int",
+        "held-out packings of the verification, seeds seed + 1000 + j; 0: off",
+        ge=0,
+        le=SEED_SPAN,
     )
     levels: tuple[Level, ...] = ()
     """Coarse-to-fine stages (:class:`Level`), in order; the last is the case itself."""
@@ -819,7 +838,8 @@ class Case:
             "replicates": ("calibration.replicates", self.calibration.replicates),
             "sample_every": ("loading.sample_every", self.loading.sample_every),
             "triaxial_post_peak_drop": (
-                "loading.triaxial_post_peak_drop", self.loading.triaxial_post_peak_drop
+                "loading.triaxial_post_peak_drop",
+                self.loading.triaxial_post_peak_drop,
             ),
         }
         for key, (where, value) in own.items():
@@ -838,8 +858,9 @@ class Case:
             self.loading,
             step_strain=level.step_strain,
             sample_every=level.sample_every or self.loading.sample_every,
-            triaxial_post_peak_drop=(level.triaxial_post_peak_drop
-                                     or self.loading.triaxial_post_peak_drop),
+            triaxial_post_peak_drop=(
+                level.triaxial_post_peak_drop or self.loading.triaxial_post_peak_drop
+            ),
         )
         calibration = dataclasses.replace(
             self.calibration,
@@ -934,7 +955,8 @@ class _StrictLoader(yaml.SafeLoader):
         if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
             what = "alias *" if isinstance(event, yaml.AliasEvent) else "anchor &"
             raise _AliasRefused(
-                None, None,
+                None,
+                None,
                 f"YAML {what}{event.anchor} is not allowed in fjcal input files (write the "
                 "values out)",
                 event.start_mark,
@@ -989,15 +1011,18 @@ def _read_yaml(path: str | Path) -> tuple[Path, Any]:
             raise CaseError(f"{file}: is a directory, not a YAML file")
         size = file.stat().st_size
         if size > _MAX_FILE_BYTES:
-            raise CaseError(f"{file}: {size} bytes is too large for a case or micro file "
-                            f"(at most {_MAX_FILE_BYTES} bytes; is it the right file?)")
+            raise CaseError(
+                f"{file}: {size} bytes is too large for a case or micro file "
+                f"(at most {_MAX_FILE_BYTES} bytes; is it the right file?)"
+            )
         with file.open(encoding="utf-8") as stream:  # a named stream: marks cite the file
             data = yaml.load(stream, Loader=_StrictLoader)  # a SafeLoader subclass
     except FileNotFoundError:
         raise CaseError(f"{file}: file not found") from None
     except UnicodeDecodeError as exc:
-        raise CaseError(f"{file}: not a text file (not UTF-8: {exc.reason} at byte "
-                        f"{exc.start})") from None
+        raise CaseError(
+            f"{file}: not a text file (not UTF-8: {exc.reason} at byte {exc.start})"
+        ) from None
     except OSError as exc:
         raise CaseError(f"{file}: cannot read: {exc.strerror or exc}") from None
     except _AliasRefused as exc:
@@ -1082,18 +1107,28 @@ _CASE_ONLY_KEYS = ("name", "packing", "targets", "loading", "calibration")
 files and in fjcal's JSON outputs)."""
 
 _NOT_MICRO_FILES: tuple[tuple[frozenset[str], str], ...] = (
-    (frozenset({"n_particles", "walls", "files"}),
-     "a specimen description (specimen.json), not micro-properties"),
-    (frozenset({"test", "success", "reason"}),
-     "a lab-test result (result.json), not micro-properties"),
-    (frozenset({"converged", "errors", "micro"}),
-     ("a calibration summary (calibration.json), not micro-properties; its micro-properties "
-      "are in micro.yaml beside it")),
+    (
+        frozenset({"n_particles", "walls", "files"}),
+        "a specimen description (specimen.json), not micro-properties",
+    ),
+    (
+        frozenset({"test", "success", "reason"}),
+        "a lab-test result (result.json), not micro-properties",
+    ),
+    (
+        frozenset({"converged", "errors", "micro"}),
+        (
+            "a calibration summary (calibration.json), not micro-properties; its micro-properties "
+            "are in micro.yaml beside it"
+        ),
+    ),
 )
 """fjcal outputs that hold a ``micro`` mapping beside other things: refused as micro files."""
 
-_MICRO_FORMS = ("a case file (with name:), a file with a micro: mapping (a calibration's "
-                "micro.yaml), or a mapping of micro keys (emod, kratio, ten, coh, fa, fric)")
+_MICRO_FORMS = (
+    "a case file (with name:), a file with a micro: mapping (a calibration's "
+    "micro.yaml), or a mapping of micro keys (emod, kratio, ten, coh, fa, fric)"
+)
 
 
 @dataclass(frozen=True)
@@ -1125,15 +1160,19 @@ def _micro_mapping(data: Mapping[Any, Any]) -> Mapping[Any, Any]:
     if "micro" in data:
         section = data["micro"]
         if section is None or (isinstance(section, Mapping) and not section):
-            raise CaseError("micro: is empty: the file holds no micro-properties (the defaults "
-                            "are never taken silently; give the values)", key="micro")
+            raise CaseError(
+                "micro: is empty: the file holds no micro-properties (the defaults "
+                "are never taken silently; give the values)",
+                key="micro",
+            )
         return _as_mapping("micro", section, "micro keys")
     accepted = Micro.keys()  # a classmethod: the field names, not dict.keys()
     if any(key in accepted for key in data):
         return {k: v for k, v in data.items() if k != "unchecked"}
     keys = ", ".join(str(k) for k in list(data)[:8])
-    raise CaseError(f"holds no micro-properties (top-level keys: {keys}); expected "
-                    f"{_MICRO_FORMS}", key="micro")
+    raise CaseError(
+        f"holds no micro-properties (top-level keys: {keys}); expected {_MICRO_FORMS}", key="micro"
+    )
 
 
 def load_micro_source(path: str | Path) -> MicroSource:
@@ -1161,8 +1200,9 @@ def load_micro_source(path: str | Path) -> MicroSource:
     file, data = _read_yaml(path)
     try:
         if not isinstance(data, Mapping):
-            raise CaseError(f"holds {_show(data)}, not a mapping; expected {_MICRO_FORMS}",
-                            key="micro")
+            raise CaseError(
+                f"holds {_show(data)}, not a mapping; expected {_MICRO_FORMS}", key="micro"
+            )
         keys = {str(k) for k in data}
         for signature, what in _NOT_MICRO_FILES:
             if signature <= keys:
@@ -1215,4 +1255,3 @@ def dump_micro(micro: Micro, path: str | Path) -> Path:
     body = yaml.safe_dump({"micro": micro.to_dict()}, sort_keys=False, default_flow_style=False)
     file.write_text(header + body, encoding="utf-8")
     return file
-

@@ -146,8 +146,9 @@ def _window_mask(s: FloatArray, ipk: int, lo: float, hi: float) -> NDArray[np.bo
 
 def _window(at: float, window: float) -> tuple[float, float]:
     _fraction("at", at, upper_inclusive=False)
-    if not (math.isfinite(window) and window > 0.0 and at - window / 2 >= 0.0
-            and at + window / 2 <= 1.0):
+    if not (
+        math.isfinite(window) and window > 0.0 and at - window / 2 >= 0.0 and at + window / 2 <= 1.0
+    ):
         raise MeasureError(
             f"window = {window}: must be > 0 with at +/- window/2 inside [0, 1] (at = {at})"
         )
@@ -191,7 +192,7 @@ def post_peak_reached(stress: ArrayLike, drop: float) -> bool:
     i, pk = int(np.argmax(s)), float(np.max(s))
     if pk <= 0.0:
         return False
-    return bool(np.any(s[i + 1:] <= (1.0 - drop) * pk))
+    return bool(np.any(s[i + 1 :] <= (1.0 - drop) * pk))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -722,8 +723,11 @@ def hoek_brown_phi(
     t = 6.0 * a * m_i * base ** (a - 1.0)
     q = (1.0 + a) * (2.0 + a)
     phi = math.degrees(math.asin(t / (2.0 * q + t)))
-    c = sigma_ci * ((1.0 + 2.0 * a) * s + (1.0 - a) * m_i * s3n) * base ** (a - 1.0) / (
-        q * math.sqrt(1.0 + t / q)
+    c = (
+        sigma_ci
+        * ((1.0 + 2.0 * a) * s + (1.0 - a) * m_i * s3n)
+        * base ** (a - 1.0)
+        / (q * math.sqrt(1.0 + t / q))
     )
     return phi, c
 

@@ -107,7 +107,10 @@ class Executor(Protocol):
     def task_comm(self) -> Any: ...
 
     def map(
-        self, fn: Callable[[T], R], items: Sequence[T], costs: Sequence[float] | None = None,
+        self,
+        fn: Callable[[T], R],
+        items: Sequence[T],
+        costs: Sequence[float] | None = None,
     ) -> list[R]: ...
 
     def barrier(self) -> None: ...
@@ -148,7 +151,10 @@ class SerialExecutor:
         return None
 
     def map(
-        self, fn: Callable[[T], R], items: Sequence[T], costs: Sequence[float] | None = None,
+        self,
+        fn: Callable[[T], R],
+        items: Sequence[T],
+        costs: Sequence[float] | None = None,
     ) -> list[R]:
         return [fn(item) for item in items]
 
@@ -204,7 +210,10 @@ class MPIExecutor:
         return self._task_comm
 
     def map(
-        self, fn: Callable[[T], R], items: Sequence[T], costs: Sequence[float] | None = None,
+        self,
+        fn: Callable[[T], R],
+        items: Sequence[T],
+        costs: Sequence[float] | None = None,
     ) -> list[R]:
         items = list(items)
         if costs is None:

@@ -109,16 +109,23 @@ def plot_stress_strain(
     sa = _column(series, "axial_stress") * MPA
     fig = Figure(figsize=(7.0, 4.8))
     ax = fig.add_subplot(1, 1, 1)
-    ax.plot(ea, sa, color="black", lw=1.4, label="axial strain (platens)" if not tension
-            else "axial strain (grips)")
+    ax.plot(
+        ea,
+        sa,
+        color="black",
+        lw=1.4,
+        label="axial strain (platens)" if not tension else "axial strain (grips)",
+    )
     ax.plot(el, sa, color="0.45", lw=1.2, ls="--", label="lateral strain (region)")
     if "volumetric_strain" in series and not tension:
         ev = _column(series, "volumetric_strain") * PERCENT
         ax.plot(ev, sa, color="#2ca02c", lw=1.2, label="volumetric strain (region)")
     i_pk = int(np.argmax(sa))
     ax.plot([ea[i_pk]], [sa[i_pk]], "o", color="black", ms=5)
-    for name, colour, label in (("sigma_ci", "#ff7f0e", r"$\sigma_{ci}$"),
-                                ("sigma_cd", "#9467bd", r"$\sigma_{cd}$")):
+    for name, colour, label in (
+        ("sigma_ci", "#ff7f0e", r"$\sigma_{ci}$"),
+        ("sigma_cd", "#9467bd", r"$\sigma_{cd}$"),
+    ):
         value = _attr(result, name) * MPA
         if math.isfinite(value):
             ax.axhline(value, color=colour, lw=0.9, ls=":", label=f"{label} = {value:.3g} MPa")
@@ -147,8 +154,9 @@ def plot_damage(
     if "abs_delta_eps_ratio" in series:
         d = _column(series, "abs_delta_eps_ratio")
     else:
-        d = measure.strain_ratio_change(_column(series, "axial_strain_region"),
-                                        _column(series, "lateral_strain"))
+        d = measure.strain_ratio_change(
+            _column(series, "axial_strain_region"), _column(series, "lateral_strain")
+        )
     fig = Figure(figsize=(7.0, 6.4))
     top = fig.add_subplot(2, 1, 1)
     bottom = fig.add_subplot(2, 1, 2, sharex=top)
@@ -159,8 +167,7 @@ def plot_damage(
     twin.plot(ea, cs, color=SHEAR_COLOUR, lw=1.1, label="shear cracks")
     twin.set_ylabel("cracks (element failures)")
     lines = top.get_lines() + twin.get_lines()
-    top.legend(lines, [ln.get_label() for ln in lines], loc="upper left", fontsize=8,
-               frameon=False)
+    top.legend(lines, [ln.get_label() for ln in lines], loc="upper left", fontsize=8, frameon=False)
     for name, colour in (("sigma_ci", "#ff7f0e"), ("sigma_cd", "#9467bd")):
         value = _attr(result, name)
         if math.isfinite(value):
@@ -193,13 +200,22 @@ def plot_triaxial(result: Any, path: str | os.PathLike[str], *, title: str | Non
     m_i, sci = _attr(result, "m_i"), _attr(result, "sigma_ci_hb")
     if math.isfinite(m_i) and math.isfinite(sci) and sci > 0:
         y = measure.hoek_brown_sigma1(x, sci, m_i)
-        ax.plot(x * MPA, np.asarray(y) * MPA, color="#d62728",
-                label=f"Hoek-Brown: $m_i$ = {m_i:.3g}, $\\phi$ = {_attr(result, 'phi'):.3g}°")
+        ax.plot(
+            x * MPA,
+            np.asarray(y) * MPA,
+            color="#d62728",
+            label=f"Hoek-Brown: $m_i$ = {m_i:.3g}, $\\phi$ = {_attr(result, 'phi'):.3g}°",
+        )
     phi_mc, c_mc = _attr(result, "phi_mc"), _attr(result, "c_mc")
     if math.isfinite(phi_mc) and math.isfinite(c_mc):
         k = measure.mc_k(phi_mc)
-        ax.plot(x * MPA, (2.0 * c_mc * math.sqrt(k) + k * x) * MPA, color="#1f77b4", ls="--",
-                label=f"Mohr-Coulomb: $\\phi$ = {phi_mc:.3g}°, c = {c_mc * MPA:.3g} MPa")
+        ax.plot(
+            x * MPA,
+            (2.0 * c_mc * math.sqrt(k) + k * x) * MPA,
+            color="#1f77b4",
+            ls="--",
+            label=f"Mohr-Coulomb: $\\phi$ = {phi_mc:.3g}°, c = {c_mc * MPA:.3g} MPa",
+        )
     ax.set_xlabel(r"$\sigma_3$ (MPa)")
     ax.set_ylabel(r"$\sigma_1$ at peak (MPa)")
     ax.legend(fontsize=8, frameon=False, loc="upper left")
@@ -240,7 +256,7 @@ def read_dump(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
                 i += 4
             elif head.startswith(("ITEM: ATOMS", "ITEM: ENTRIES")):
                 names = head.split()[2:]
-                rows = [ln.split() for ln in lines[i + 1: i + 1 + count]]
+                rows = [ln.split() for ln in lines[i + 1 : i + 1 + count]]
                 data = np.array(rows, dtype=float).reshape(count, len(names))
                 for k, name in enumerate(names):
                     frame[name] = data[:, k]
@@ -299,10 +315,19 @@ def plot_specimen(
 
     fig = Figure(figsize=(5.0, 8.0))
     ax = fig.add_subplot(1, 1, 1)
-    ax.add_collection(EllipseCollection(
-        2.0 * rad, 2.0 * rad, np.zeros_like(rad), offsets=xy, units="xy",
-        offset_transform=ax.transData, facecolors="#f2e6c9", edgecolors="#b0a080",
-        linewidths=0.3))
+    ax.add_collection(
+        EllipseCollection(
+            2.0 * rad,
+            2.0 * rad,
+            np.zeros_like(rad),
+            offsets=xy,
+            units="xy",
+            offset_transform=ax.transData,
+            facecolors="#f2e6c9",
+            edgecolors="#b0a080",
+            linewidths=0.3,
+        )
+    )
 
     if chains and (run / "joints.dump").is_file():
         joints = read_dump(run / "joints.dump")[-1]
@@ -314,8 +339,11 @@ def plot_specimen(
             widths = 3.0 * np.abs(fn) / scale
             colours = np.where(fn >= 0.0, COMPRESSION_COLOUR, TENSION_COLOUR)
             keep = widths > 0.05
-            ax.add_collection(LineCollection(segments[keep], linewidths=widths[keep],
-                                             colors=colours[keep], zorder=2))
+            ax.add_collection(
+                LineCollection(
+                    segments[keep], linewidths=widths[keep], colors=colours[keep], zorder=2
+                )
+            )
 
     n_t = n_s = 0
     if (run / "cracks.dump").is_file():
@@ -341,11 +369,11 @@ def plot_specimen(
             length = 2.0 * half / nr
             xi = -half + (elem - 0.5) * length
             mid = centre + xi[:, None] * tvec
-            segments = np.stack([mid - 0.5 * length[:, None] * tvec,
-                                 mid + 0.5 * length[:, None] * tvec], axis=1)
+            segments = np.stack(
+                [mid - 0.5 * length[:, None] * tvec, mid + 0.5 * length[:, None] * tvec], axis=1
+            )
             colours = np.where(mode == 1, TENSILE_COLOUR, SHEAR_COLOUR)
-            ax.add_collection(LineCollection(segments, linewidths=1.6, colors=colours,
-                                             zorder=3))
+            ax.add_collection(LineCollection(segments, linewidths=1.6, colors=colours, zorder=3))
             n_t, n_s = int(np.sum(mode == 1)), int(np.sum(mode == 2))
 
     pad = float(rad.max()) if rad.size else 0.0
@@ -361,6 +389,7 @@ def plot_specimen(
 
 def _result_from_json(path: Path) -> Any:
     """A ``result.json`` as an object with attributes (null -> NaN), stages included."""
+
     def convert(data: Any) -> Any:
         if isinstance(data, dict):
             return SimpleNamespace(**{k: convert(v) for k, v in data.items()})
@@ -400,13 +429,20 @@ def plot_run(run_dir: str | os.PathLike[str], result: Any = None) -> list[Path]:
     if (run / "timeseries.csv").is_file():
         series = read_timeseries(run / "timeseries.csv")
         if len(series.get("step", ())) >= 2:
-            out.append(plot_stress_strain(series, run / "stress_strain.png", result=result,
-                                          tension=test == "tension"))
+            out.append(
+                plot_stress_strain(
+                    series, run / "stress_strain.png", result=result, tension=test == "tension"
+                )
+            )
             if test != "tension":
                 out.append(plot_damage(series, run / "damage.png", result=result))
     if (run / "final.dump").is_file():
         start = status.get("load_step0")
-        out.append(plot_specimen(run, run / "specimen.png",
-                                 from_step=int(start) if start is not None and start >= 0
-                                 else None))
+        out.append(
+            plot_specimen(
+                run,
+                run / "specimen.png",
+                from_step=int(start) if start is not None and start >= 0 else None,
+            )
+        )
     return out

@@ -178,21 +178,35 @@ def table5(summary: Mapping[str, Any]) -> str:
     rows = [
         "| | Micro-property | Calibrated value | Micro-macro ratio, R |",
         "|---|---|---:|---:|",
-        (f"| Fixed | Grain friction angle, phi_g (deg) | {_cell(phi_g, 1.0, 2)} "
-        f"(mu = {_cell(fric, 1.0, 2)}) | {_cell(ratio(phi_g, _num(t.get('phi_j'))), 1.0, 2)} |"),
+        (
+            f"| Fixed | Grain friction angle, phi_g (deg) | {_cell(phi_g, 1.0, 2)} "
+            f"(mu = {_cell(fric, 1.0, 2)}) | {_cell(ratio(phi_g, _num(t.get('phi_j'))), 1.0, 2)} |"
+        ),
         f"| | Bond strength coefficient of variation, sigma_cov | {_cell(cov, 1.0, 2)} | N/A |",
-        (f"| Variable | Bond normal-shear stiffness ratio, kn/ks | {_cell(kratio, 1.0, 2)} | "
-        f"{_cell(ratio(kratio, _num(t.get('nu'))), 1.0, 2)} |"),
-        (f"| | Bond contact modulus, E_c (GPa) | {_cell(emod, _GPA, 2)} | "
-        f"{_cell(ratio(emod, _num(t.get('E'))), 1.0, 2)} |"),
-        (f"| | Bond mean tensile strength, sigma_b (MPa) | {_cell(ten, _MPA, 2)} | "
-        f"{_cell(ratio(ten, _num(t.get('sigma_t'))), 1.0, 2)} |"),
-        (f"| | Bond mean cohesion, c_b (MPa) | {_cell(coh, _MPA, 2)} | "
-        f"{_cell(ratio(coh, _num(t.get('sigma_c'))), 1.0, 2)} |"),
-        (f"| | Bond cohesion-tensile strength ratio, c_b/sigma_b | {_cell(cb_sb, 1.0, 2)} | "
-        f"{_cell(ratio(cb_sb, target_ratio), 1.0, 2)} |"),
-        (f"| | Bond friction angle, phi_b (deg) | {_cell(fa, 1.0, 2)} | "
-        f"{_cell(ratio(fa, _num(t.get('phi'))), 1.0, 2)} |"),
+        (
+            f"| Variable | Bond normal-shear stiffness ratio, kn/ks | {_cell(kratio, 1.0, 2)} | "
+            f"{_cell(ratio(kratio, _num(t.get('nu'))), 1.0, 2)} |"
+        ),
+        (
+            f"| | Bond contact modulus, E_c (GPa) | {_cell(emod, _GPA, 2)} | "
+            f"{_cell(ratio(emod, _num(t.get('E'))), 1.0, 2)} |"
+        ),
+        (
+            f"| | Bond mean tensile strength, sigma_b (MPa) | {_cell(ten, _MPA, 2)} | "
+            f"{_cell(ratio(ten, _num(t.get('sigma_t'))), 1.0, 2)} |"
+        ),
+        (
+            f"| | Bond mean cohesion, c_b (MPa) | {_cell(coh, _MPA, 2)} | "
+            f"{_cell(ratio(coh, _num(t.get('sigma_c'))), 1.0, 2)} |"
+        ),
+        (
+            f"| | Bond cohesion-tensile strength ratio, c_b/sigma_b | {_cell(cb_sb, 1.0, 2)} | "
+            f"{_cell(ratio(cb_sb, target_ratio), 1.0, 2)} |"
+        ),
+        (
+            f"| | Bond friction angle, phi_b (deg) | {_cell(fa, 1.0, 2)} | "
+            f"{_cell(ratio(fa, _num(t.get('phi'))), 1.0, 2)} |"
+        ),
     ]
     return "\n".join(rows)
 
@@ -202,9 +216,7 @@ def _series_name(entry: Mapping[str, Any]) -> str:
     return f"{pair} (final)" if entry.get("stage") == "final" else pair
 
 
-def plot_record(
-    entries: Sequence[Mapping[str, Any]], tolerance: float, path: str | Path
-) -> Path:
+def plot_record(entries: Sequence[Mapping[str, Any]], tolerance: float, path: str | Path) -> Path:
     """Plot each pair's error (%) against the evaluation number with the tolerance band.
 
     Parameters
@@ -238,8 +250,14 @@ def plot_record(
         level = entry.get("level", 1)
         if level != last_level:  # a new level of calibration.levels: a solid line
             ax.axvline(i - 0.5, color="0.3", lw=1.0, zorder=1)
-            ax.text(i - 0.3, 0.98, f"level {level}", transform=ax.get_xaxis_transform(),
-                    fontsize=7, va="top")
+            ax.text(
+                i - 0.3,
+                0.98,
+                f"level {level}",
+                transform=ax.get_xaxis_transform(),
+                fontsize=7,
+                va="top",
+            )
         elif last_pass is not None and p != last_pass:
             ax.axvline(i - 0.5, color="0.6", lw=0.6, ls=":", zorder=1)
         last_pass, last_level = p, level
@@ -268,8 +286,19 @@ def plot_record(
     finite = [abs(y) for _, _, ys in runs for y in ys if math.isfinite(y)]
     top = max([3.0 * band, *finite]) if finite else 3.0 * band
     ax.set_ylim(-1.3 * top, 1.3 * top)
-    ticks = sorted({0.0, band, -band, *(s * 10.0**k for k in range(1, 6) for s in (1, -1)
-                                         if 10.0**k <= 1.3 * top and 10.0**k > 2.0 * band)})
+    ticks = sorted(
+        {
+            0.0,
+            band,
+            -band,
+            *(
+                s * 10.0**k
+                for k in range(1, 6)
+                for s in (1, -1)
+                if 10.0**k <= 1.3 * top and 10.0**k > 2.0 * band
+            ),
+        }
+    )
     ax.set_yticks(ticks)
     ax.set_yticklabels([f"{t:+g}" if t else "0" for t in ticks])
     ax.minorticks_off()
@@ -300,8 +329,10 @@ def _damage(summary: Mapping[str, Any], ucs_result: Any, figure: str | None = No
     lines = [
         "## Damage evolution",
         "",
-        (f"From the {source} (paper: sigma_ci/sigma_c = 0.46, sigma_cd/sigma_c = 0.83; "
-        "laboratory ranges 0.42-0.47 and 0.78-0.90)."),
+        (
+            f"From the {source} (paper: sigma_ci/sigma_c = 0.46, sigma_cd/sigma_c = 0.83; "
+            "laboratory ranges 0.42-0.47 and 0.78-0.90)."
+        ),
         "",
         "| Threshold | Stress (MPa) | Normalised by sigma_c |",
         "|---|---:|---:|",
@@ -321,9 +352,11 @@ def _start_line(start: Any) -> str:
     """The warm start of a calibration, or the paper's iteration-1 values."""
     if not isinstance(start, dict):
         return "- Start: the paper's iteration-1 values (R = 1, kn/ks = 1)"
-    return (f"- Warm start (`--start`): E_c {_num(start.get('emod')) / 1e9:.3g} GPa, kn/ks "
-            f"{_num(start.get('kratio')):.3g}, sigma_b {_num(start.get('ten')) / 1e6:.3g} MPa, "
-            f"c_b {_num(start.get('coh')) / 1e6:.3g} MPa, phi_b {_num(start.get('fa')):.3g} deg")
+    return (
+        f"- Warm start (`--start`): E_c {_num(start.get('emod')) / 1e9:.3g} GPa, kn/ks "
+        f"{_num(start.get('kratio')):.3g}, sigma_b {_num(start.get('ten')) / 1e6:.3g} MPa, "
+        f"c_b {_num(start.get('coh')) / 1e6:.3g} MPa, phi_b {_num(start.get('fa')):.3g} deg"
+    )
 
 
 def record_paths(summary: Mapping[str, Any], run_dir: str | Path) -> list[Path]:
@@ -445,14 +478,19 @@ def write_report(
     lines = [
         "# Calibration report",
         "",
-        (f"- Status: **{'converged' if converged else 'NOT converged'}** "
-        f"(flag `{summary.get('flag', '?')}`)"),
+        (
+            f"- Status: **{'converged' if converged else 'NOT converged'}** "
+            f"(flag `{summary.get('flag', '?')}`)"
+        ),
         f"- {summary.get('message', '')}",
-        (f"- Method: {summary.get('method', '?')}, tolerance {100 * tol:.2f} %, "
-        f"seed {summary.get('seed', '?')}"),
+        (
+            f"- Method: {summary.get('method', '?')}, tolerance {100 * tol:.2f} %, "
+            f"seed {summary.get('seed', '?')}"
+        ),
         f"- Lab evaluations: {summary.get('iterations', len(entries))}, total wall time "
-        f"{wall / 3600:.2f} h ({wall:.0f} s)" if math.isfinite(wall) else
-        f"- Lab evaluations: {summary.get('iterations', len(entries))}",
+        f"{wall / 3600:.2f} h ({wall:.0f} s)"
+        if math.isfinite(wall)
+        else f"- Lab evaluations: {summary.get('iterations', len(entries))}",
         _start_line(summary.get("start")),
         "",
         *_levels_table(summary),
@@ -469,8 +507,10 @@ def write_report(
         "",
         f"![calibration record]({png.name})",
         "",
-        (f"Each point is one lab evaluation; the shaded band is the +-{100 * tol:.2f} % "
-        "tolerance; dotted lines separate the outer (phi_b) passes."),
+        (
+            f"Each point is one lab evaluation; the shaded band is the +-{100 * tol:.2f} % "
+            "tolerance; dotted lines separate the outer (phi_b) passes."
+        ),
         "",
     ]
     lines += _damage(summary, ucs_result, damage_figure)
@@ -491,8 +531,9 @@ def rewrite_report(run_dir: str | Path) -> Path:
     run = Path(run_dir)
     summary_path = run / SUMMARY_JSON
     if not summary_path.is_file():
-        raise FileNotFoundError(f"{summary_path}: no calibration summary (not a calibration run "
-                                "directory?)")
+        raise FileNotFoundError(
+            f"{summary_path}: no calibration summary (not a calibration run directory?)"
+        )
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     return write_report(summary, record_paths(summary, run), run)
 
@@ -558,5 +599,6 @@ def write_calibration_report(
         return None
     out = Path(out_dir)
     figure = _copy_damage_figure(ucs, out) if ucs is not None else None
-    return write_report(result, record_paths(result.to_dict(), out), out, ucs_result=ucs,
-                        damage_figure=figure)
+    return write_report(
+        result, record_paths(result.to_dict(), out), out, ucs_result=ucs, damage_figure=figure
+    )

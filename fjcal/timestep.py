@@ -169,8 +169,9 @@ def _lever_arms(
     return ri + half_gap, rj + half_gap
 
 
-def _accumulate(n: int, p: NDArray[np.int64], k_tr: FloatArray,
-                k_rot_i: FloatArray, k_rot_j: FloatArray) -> BodyStiffness:
+def _accumulate(
+    n: int, p: NDArray[np.int64], k_tr: FloatArray, k_rot_i: FloatArray, k_rot_j: FloatArray
+) -> BodyStiffness:
     tr = np.zeros(n)
     rot = np.zeros(n)
     np.add.at(tr, p[:, 0], k_tr)
@@ -360,8 +361,7 @@ def critical_timestep(
         ``min`` over bodies of ``min(sqrt(m/k_tr), sqrt(I/k_rot))``; ``inf`` if no contact.
     """
     r, m = _bodies(radius, mass)
-    k = flatjoint_stiffness(r, joints, emod, kratio, rmul, thickness=thickness,
-                            positions=positions)
+    k = flatjoint_stiffness(r, joints, emod, kratio, rmul, thickness=thickness, positions=positions)
     if wall_kn is not None:
         k = k + wall_stiffness(r.size, wall_kn, wall_bodies)
     return timestep_limits(r, m, k).critical

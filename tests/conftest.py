@@ -30,8 +30,9 @@ def pytest_configure(config: pytest.Config) -> None:
         "markers", "requires_plugin: needs the compiled FLATJOINT plugin (skipped without it)"
     )
     config.addinivalue_line(
-        "markers", "ovito: opt-in, needs the ovito module (a 116 MB wheel, not a dependency); "
-        "runs only with FJCAL_TEST_OVITO=1"
+        "markers",
+        "ovito: opt-in, needs the ovito module (a 116 MB wheel, not a dependency); "
+        "runs only with FJCAL_TEST_OVITO=1",
     )
 
 
@@ -65,16 +66,29 @@ def _fake_specimen(folder: Path, seed: int = 11) -> Path:
     packing = Packing(width=0.016, height=0.032, resolution=8, bcn=None)
     x = np.array([[0.004, 0.008], [0.012, 0.008], [0.004, 0.024], [0.012, 0.024]])
     r = np.full(4, 0.0039)
-    joints = JointSet(pairs=np.array([[0, 1], [0, 2]]), types=np.array([1, 1]),
-                      gaps=np.zeros(2), installation_gap=0.0)
+    joints = JointSet(
+        pairs=np.array([[0, 1], [0, 2]]),
+        types=np.array([1, 1]),
+        gaps=np.zeros(2),
+        installation_gap=0.0,
+    )
     box = ((-0.008, 0.024), (-0.008, 0.040), (-0.5, 0.5))
     for name in (VESSEL_FILE, FREE_FILE):
         write_data_file(folder / name, x, r, 2650.0, box, joints)
     info = {
-        "porosity": 0.2, "bcn": 4.0, "joint_coordination": 1.0, "n_particles": 4,
-        "n_joints": 2, "seed": seed, "gap_ratio_used": 0.0,
-        "walls": Walls(0.0, 0.016, 0.0, 0.032).to_dict(), "packing": packing.to_dict(),
-        "sigma_m": 1e5, "iterations": 1, "relaxed": False, "micro": None,
+        "porosity": 0.2,
+        "bcn": 4.0,
+        "joint_coordination": 1.0,
+        "n_particles": 4,
+        "n_joints": 2,
+        "seed": seed,
+        "gap_ratio_used": 0.0,
+        "walls": Walls(0.0, 0.016, 0.0, 0.032).to_dict(),
+        "packing": packing.to_dict(),
+        "sigma_m": 1e5,
+        "iterations": 1,
+        "relaxed": False,
+        "micro": None,
         "files": {"vessel": VESSEL_FILE, "free": FREE_FILE},
     }
     (folder / SPECIMEN_FILE).write_text(json.dumps(info))

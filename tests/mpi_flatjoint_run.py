@@ -189,8 +189,10 @@ def specimen_system(data: Path, lattice: Lattice) -> list[str]:
         f"set type 1 density/disc {DENSITY!r}",
         "special_bonds lj 0 1 1 coul 0 1 1",
         "pair_style granular",
-        (f"pair_coeff * * hooke {SPEC_EMOD!r} 0.0 tangential linear_history "
-        f"{SPEC_EMOD / 1.5!r} 0.0 0.5"),
+        (
+            f"pair_coeff * * hooke {SPEC_EMOD!r} 0.0 tangential linear_history "
+            f"{SPEC_EMOD / 1.5!r} 0.0 0.5"
+        ),
         f"bond_style flatjoint nr {SPEC_NR} seed {SPEC_SEED}",
         f"bond_coeff 1 {SPEC_COEFF}",
         "group top id " + " ".join(map(str, top)),
@@ -309,8 +311,9 @@ def break_steps(cracks: NDArray[np.float64], mode: str) -> NDArray[np.int64]:
     return step
 
 
-def strength_bounds(step: NDArray[np.int64], mode: str) -> tuple[NDArray[np.float64],
-                                                                  NDArray[np.float64]]:
+def strength_bounds(
+    step: NDArray[np.int64], mode: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Bracket of each joint's strength from its break step, Pa.
 
     A joint breaks at the first step k whose element stress exceeds its strength: in tension
@@ -344,8 +347,13 @@ def snapshot(lmp: Any, comm: Any) -> dict[str, NDArray[Any]]:
     n = lmp.extract_global("nlocal")
     ids = np.array(lmp.numpy.extract_atom("id")[:n], dtype=np.int64)
     local = {"id": ids}
-    for name, cols in (("x", [0, 1]), ("v", [0, 1]), ("f", [0, 1]), ("omega", [2]),
-                       ("torque", [2])):
+    for name, cols in (
+        ("x", [0, 1]),
+        ("v", [0, 1]),
+        ("f", [0, 1]),
+        ("omega", [2]),
+        ("torque", [2]),
+    ):
         local[name] = np.array(lmp.numpy.extract_atom(name)[:n], dtype=float)[:, cols]
     joints = _local_rows(lmp, "pl", 2).astype(np.int64)
     mine = set(ids.tolist())
@@ -390,8 +398,9 @@ def run_specimen(lmp: Any, comm: Any, workdir: Path, steps: int) -> dict[str, ND
     return snapshot(lmp, comm)
 
 
-def run_strength(lmp: Any, comm: Any, workdir: Path, seed: int,
-                 mode: str) -> dict[str, NDArray[Any]]:
+def run_strength(
+    lmp: Any, comm: Any, workdir: Path, seed: int, mode: str
+) -> dict[str, NDArray[Any]]:
     """Build the strength pairs in ``lmp``, load them in ``mode`` and return :func:`snapshot`."""
     data = workdir / "pairs.data"
     if comm.Get_rank() == 0 and not data.exists():

@@ -46,10 +46,18 @@ def groups(out: Path) -> None:
         MPIExecutor(ranks_per_task=3)
     except ValueError as exc:
         bad = str(exc)
-    (out / f"groups-rank{ex.rank}.json").write_text(json.dumps({
-        "rank": ex.rank, "group": ex.group, "groups": ex.groups, "results": got,
-        "plan": schedule(costs, ex.groups), "bad": bad,
-    }))
+    (out / f"groups-rank{ex.rank}.json").write_text(
+        json.dumps(
+            {
+                "rank": ex.rank,
+                "group": ex.group,
+                "groups": ex.groups,
+                "results": got,
+                "plan": schedule(costs, ex.groups),
+                "bad": bad,
+            }
+        )
+    )
 
 
 def ucs(out: Path, specimen: Path) -> None:
@@ -68,9 +76,15 @@ def ucs(out: Path, specimen: Path) -> None:
         run_dir = out / f"ucs-k{k}"
         # the defaults bind this pass's run_dir and comm (ex.map runs the task before the loop
         # moves on, so the late-binding closure was right too, but only by that accident)
-        [result] = ex.map(lambda _, d=run_dir, c=comm: run_ucs(spec, micro, loading, d, comm=c), [0])
-        results[k] = {"macro": result.macro(), "success": result.success,
-                      "steps": result.steps, "run_dir": str(run_dir)}
+        [result] = ex.map(
+            lambda _, d=run_dir, c=comm: run_ucs(spec, micro, loading, d, comm=c), [0]
+        )
+        results[k] = {
+            "macro": result.macro(),
+            "success": result.success,
+            "steps": result.steps,
+            "run_dir": str(run_dir),
+        }
     rank = MPIExecutor().rank
     (out / f"ucs-rank{rank}.json").write_text(json.dumps(results))
 

@@ -66,11 +66,18 @@ class SyntheticRock:
     ``fail_seed`` only, when given).
     """
 
-    def __init__(self, a: float = 0.8, c: float = 1.48, fail_on: str | None = None,
-                 fail_after: int = 0, raise_on_call: int | None = None,
-                 scatter: Mapping[int, Mapping[str, float]] | None = None,
-                 noise: float = 0.0, interrupt_on_call: int | None = None,
-                 fail_seed: int | None = None) -> None:
+    def __init__(
+        self,
+        a: float = 0.8,
+        c: float = 1.48,
+        fail_on: str | None = None,
+        fail_after: int = 0,
+        raise_on_call: int | None = None,
+        scatter: Mapping[int, Mapping[str, float]] | None = None,
+        noise: float = 0.0,
+        interrupt_on_call: int | None = None,
+        fail_seed: int | None = None,
+    ) -> None:
         self.a, self.c = a, c
         self.calls: list[tuple[Micro, tuple[str, ...]]] = []
         self.seeds_seen: list[tuple[int, ...]] = []
@@ -86,8 +93,11 @@ class SyntheticRock:
             "E": m.emod * 1.3 / (1 + 0.13 * m.kratio) * (1 - 0.04 * math.exp(-m.ten / 2e6)),
             "nu": 0.30 * (m.kratio - 0.6) / (m.kratio + 0.9) * (1 + 0.1 * (m.fa - 45) / 45),
             "sigma_t": m.ten * 0.75 * r / (r + 0.4),
-            "sigma_c": self.c * m.coh**self.a * m.ten ** (1 - self.a)
-            * (1 + math.tan(math.radians(m.fa))) + 1e6,
+            "sigma_c": self.c
+            * m.coh**self.a
+            * m.ten ** (1 - self.a)
+            * (1 + math.tan(math.radians(m.fa)))
+            + 1e6,
             "phi": 22 + 45 * (1 - math.exp(-m.fa / 40)) + 3 * math.log(r),
         }
 
@@ -102,13 +112,18 @@ class SyntheticRock:
         d = self.macro(m)
         offsets = self.scatter.get(seed, {})
         return {
-            k: v * (1.0 + offsets.get(k, 0.0) + self.noise * (self.jitter(seed, k, m)
-                                                              if self.noise else 0.0))
+            k: v
+            * (
+                1.0
+                + offsets.get(k, 0.0)
+                + self.noise * (self.jitter(seed, k, m) if self.noise else 0.0)
+            )
             for k, v in d.items()
         }
 
-    def run(self, micro: Micro, tests: tuple[str, ...],
-            seeds: tuple[int, ...] = (7,)) -> dict[str, list[StubResult]]:
+    def run(
+        self, micro: Micro, tests: tuple[str, ...], seeds: tuple[int, ...] = (7,)
+    ) -> dict[str, list[StubResult]]:
         self.calls.append((micro, tests))
         self.seeds_seen.append(tuple(seeds))
         if self.raise_on_call is not None and len(self.calls) == self.raise_on_call:
@@ -119,12 +134,21 @@ class SyntheticRock:
         for seed in seeds:
             d = self.packing_macro(micro, seed)
             for t in tests:
-                if (t == self.fail_on and len(self.calls) > self.fail_after
-                        and self.fail_seed in (None, seed)):
+                if (
+                    t == self.fail_on
+                    and len(self.calls) > self.fail_after
+                    and self.fail_seed in (None, seed)
+                ):
                     res = StubResult(t, success=False, reason="unstable: kinetic energy blew up")
                 elif t == "ucs":
-                    res = StubResult(t, E=d["E"], nu=d["nu"], sigma_c=d["sigma_c"],
-                                     sigma_ci=0.46 * d["sigma_c"], sigma_cd=0.83 * d["sigma_c"])
+                    res = StubResult(
+                        t,
+                        E=d["E"],
+                        nu=d["nu"],
+                        sigma_c=d["sigma_c"],
+                        sigma_ci=0.46 * d["sigma_c"],
+                        sigma_cd=0.83 * d["sigma_c"],
+                    )
                 elif t == "tension":
                     res = StubResult(t, sigma_t=d["sigma_t"])
                 else:

@@ -64,8 +64,10 @@ def test_failed_triaxial_in_a_non_final_pass_never_becomes_a_nan_micro_property(
     summary = _assert_one_evaluation_at_the_micro(rock, tmp_path, absent=("phi",))
     assert summary["flag"] == "failed"
     report = write_report(result, tmp_path / "record.jsonl", tmp_path).read_text()
-    assert "NOT converged" in report and "| Internal friction angle, phi (deg) | 54.70 | N/A |" \
-        in report
+    assert (
+        "NOT converged" in report
+        and "| Internal friction angle, phi (deg) | 54.70 | N/A |" in report
+    )
 
 
 def test_a_failed_inner_pair_reports_the_state_before_it(tmp_path):
@@ -91,8 +93,7 @@ def test_a_failed_inner_pair_reports_the_state_before_it(tmp_path):
     ],
     ids=["no_root-kratio", "no_root-ratio", "maxiter"],
 )
-def test_an_early_stop_reports_one_evaluation_at_its_micro_properties(tmp_path, case, rock,
-                                                                      method):
+def test_an_early_stop_reports_one_evaluation_at_its_micro_properties(tmp_path, case, rock, method):
     """A calibration that stops early (no_root, maxiter) used to pair its best micro-properties
     with the latest result of each test (kn/ks 1.0 shown with the nu of another kn/ks). The
     summary now comes from one evaluation of all targets at the reported micro-properties (run
@@ -163,8 +164,10 @@ def test_lab_calls_count_every_run(tmp_path):
     ref_dir = tmp_path / "ref"
     ref = calibrate(make_case(), SyntheticRock(), ref_dir, method="brent")
     lines = (ref_dir / "record.jsonl").read_text().splitlines(keepends=True)
-    assert ref.lab_calls == ref.lab_calls_this_run == sum(
-        1 for x in lines if not json.loads(x)["cached"]
+    assert (
+        ref.lab_calls
+        == ref.lab_calls_this_run
+        == sum(1 for x in lines if not json.loads(x)["cached"])
     )
     cut = len(lines) // 2
     run = tmp_path / "cut"
@@ -201,8 +204,7 @@ _OTHER_CASES = {
     "targets": (lambda c: _with(c, targets={"E": 9.0e9}), {}, "targets.E"),
     "method": (lambda c: c, {"method": "brent"}, "calibration.method"),
     "tolerance": (lambda c: c, {"tolerance": 0.05}, "calibration.tolerance"),
-    "replicates": (lambda c: _with(c, calibration={"replicates": 3}), {},
-                   "calibration.replicates"),
+    "replicates": (lambda c: _with(c, calibration={"replicates": 3}), {}, "calibration.replicates"),
     "levels": (_levels, {}, "calibration.levels"),
     "seed": (lambda c: replace(c, seed=8), {}, "seed"),
     "loading": (lambda c: _with(c, loading={"step_strain": 2.0e-8}), {}, "loading.step_strain"),
@@ -261,8 +263,10 @@ def test_cli_resume_with_another_case_exits_2_and_touches_nothing(tmp_path, capl
     assert _files(run) == before
     # the recorded case is the one the calibration ran: the case with its overrides
     recorded = yaml.safe_load((run / "case.yaml").read_text())
-    assert recorded == {**case.to_dict(), "calibration": {**case.to_dict()["calibration"],
-                                                          "method": "bisect"}}
+    assert recorded == {
+        **case.to_dict(),
+        "calibration": {**case.to_dict()["calibration"], "method": "bisect"},
+    }
 
 
 def test_record_paths_are_relative_to_the_run_directory(tmp_path):
@@ -272,8 +276,13 @@ def test_record_paths_are_relative_to_the_run_directory(tmp_path):
     class Where(SyntheticRock):
         def run(self, micro, tests, seeds=(7,)):
             out = super().run(micro, tests, seeds)
-            return {t: [replace(r, run_dir=tmp_path / "evals" / t / str(s))
-                        for r, s in zip(rs, seeds, strict=True)] for t, rs in out.items()}
+            return {
+                t: [
+                    replace(r, run_dir=tmp_path / "evals" / t / str(s))
+                    for r, s in zip(rs, seeds, strict=True)
+                ]
+                for t, rs in out.items()
+            }
 
     calibrate(make_case(replicates=2), Where(), tmp_path, method="secant")
     e = read_record(tmp_path / "record.jsonl")[0]

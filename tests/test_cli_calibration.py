@@ -31,35 +31,56 @@ pytestmark = [
 
 # Table-5-like: c_b/sigma_b ~ 3 and phi_b ~ 43 deg put the assembly where each micro-property
 # controls its macro-property
-MICRO0 = {"emod": 16.0e9, "kratio": 2.5, "ten": 6.0e6, "coh": 18.0e6, "fa": 43.0,
-          "phi_g": 27.8, "strength_cov": 0.0}
+MICRO0 = {
+    "emod": 16.0e9,
+    "kratio": 2.5,
+    "ten": 6.0e6,
+    "coh": 18.0e6,
+    "fa": 43.0,
+    "phi_g": 27.8,
+    "strength_cov": 0.0,
+}
 
 
 def _case_dict(targets: dict[str, float] | None = None) -> dict:
     case = {
         "name": "tiny",
         "seed": 11,
-        "packing": {"width": 0.016, "height": 0.032, "resolution": 8, "bcn": None,
-                    "gap_ratio": 0.15},
+        "packing": {
+            "width": 0.016,
+            "height": 0.032,
+            "resolution": 8,
+            "bcn": None,
+            "gap_ratio": 0.15,
+        },
         "micro": dict(MICRO0),
-        "loading": {"step_strain": 2.0e-7, "sample_every": 100, "triaxial_stages": 3,
-                    "timestep_factor": 0.5},
-        "calibration": {"tolerance": 0.1, "method": "secant", "max_iterations": 8,
-                        "outer_iterations": 3, "verify_replicates": 0},
+        "loading": {
+            "step_strain": 2.0e-7,
+            "sample_every": 100,
+            "triaxial_stages": 3,
+            "timestep_factor": 0.5,
+        },
+        "calibration": {
+            "tolerance": 0.1,
+            "method": "secant",
+            "max_iterations": 8,
+            "outer_iterations": 3,
+            "verify_replicates": 0,
+        },
     }
     if targets is not None:
         case["targets"] = {**targets, "phi_j": 27.8, "lab_values": False}
     return case
 
 
-def _fjcal(*args: str, cwd: Path, mpi: int = 0, check: bool = True,
-           **kw) -> subprocess.CompletedProcess:
+def _fjcal(
+    *args: str, cwd: Path, mpi: int = 0, check: bool = True, **kw
+) -> subprocess.CompletedProcess:
     cmd = [sys.executable, "-m", "fjcal.cli", *args]
     if mpi:
         cmd = [str(Path(sys.prefix) / "bin" / "mpiexec"), "-n", str(mpi), *cmd]
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=False,
-                          **kw)
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=False, **kw)
     if check and proc.returncode not in (0, 1):
         raise AssertionError(f"{' '.join(cmd)} exited {proc.returncode}:\n{proc.stderr[-3000:]}")
     return proc
@@ -80,15 +101,29 @@ def forward(tmp_path_factory) -> dict:
         if test == "triaxial":  # the stages the calibration will use: 0, 12.5 %, 25 % of sigma_c
             for frac in (0.0, 0.125, 0.25):
                 extra += ["--sigma3", repr(frac * macro["sigma_c"])]
-        proc = _fjcal("test", test, str(root / "spec"), "--micro", str(case_file),
-                      "--out", str(root / test), *extra, cwd=root)
+        proc = _fjcal(
+            "test",
+            test,
+            str(root / "spec"),
+            "--micro",
+            str(case_file),
+            "--out",
+            str(root / test),
+            *extra,
+            cwd=root,
+        )
         assert proc.returncode == 0, proc.stderr[-2000:]
         result = json.loads((root / test / "result.json").read_text())
         assert result["success"], result["reason"]
         assert result["seed"] == 11
         assert result["micro"]["emod"] == MICRO0["emod"]
-        macro.update({k: result[k] for k in ("E", "nu", "sigma_c", "sigma_t", "phi")
-                      if result.get(k) is not None})
+        macro.update(
+            {
+                k: result[k]
+                for k in ("E", "nu", "sigma_c", "sigma_t", "phi")
+                if result.get(k) is not None
+            }
+        )
         assert any(p.suffix == ".png" for p in (root / test).rglob("*.png"))
     return {"root": root, "info": info, "macro": macro}
 
@@ -110,8 +145,13 @@ def test_forward_macro_properties_are_physical(forward: dict) -> None:
 
 def _targets(forward: dict) -> dict[str, float]:
     m = forward["macro"]
-    return {"E": m["E"], "nu": m["nu"], "sigma_t": m["sigma_t"], "sigma_c": m["sigma_c"],
-            "phi": m["phi"]}
+    return {
+        "E": m["E"],
+        "nu": m["nu"],
+        "sigma_t": m["sigma_t"],
+        "sigma_c": m["sigma_c"],
+        "phi": m["phi"],
+    }
 
 
 @pytest.fixture(scope="module")
@@ -128,8 +168,13 @@ def _calibrated(root: Path, name: str, case: dict) -> dict:
     proc = _fjcal("calibrate", str(case_file), "--out", str(root / name), cwd=root)
     wall = time.monotonic() - start
     summary = json.loads((root / name / "calibration.json").read_text())
-    return {"case_file": case_file, "proc": proc, "summary": summary, "wall": wall,
-            "dir": root / name}
+    return {
+        "case_file": case_file,
+        "proc": proc,
+        "summary": summary,
+        "wall": wall,
+        "dir": root / name,
+    }
 
 
 def test_calibration_record_report_and_exit_code(serial_run: dict) -> None:
@@ -139,8 +184,19 @@ def test_calibration_record_report_and_exit_code(serial_run: dict) -> None:
     Poisson's ratio for the 10 % tolerance; see the Rewan figures in the notes.)"""
     s = serial_run["summary"]
     assert serial_run["proc"].returncode == (0 if s["converged"] else 1)
-    for key in ("converged", "errors", "iterations", "wall_time", "method", "micro", "macro",
-                "seed", "flag", "message", "tolerance"):
+    for key in (
+        "converged",
+        "errors",
+        "iterations",
+        "wall_time",
+        "method",
+        "micro",
+        "macro",
+        "seed",
+        "flag",
+        "message",
+        "tolerance",
+    ):
         assert key in s
     assert s["method"] == "secant" and s["seed"] == 11 and s["iterations"] > 5
     if s["converged"]:
@@ -179,8 +235,14 @@ def test_resume_after_kill_reaches_the_same_result(serial_run: dict, tmp_path: P
     out = tmp_path / "cal"
     cmd = [sys.executable, "-m", "fjcal.cli", "calibrate", str(case_file), "--out", str(out)]
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        cmd,
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     record = out / "record.jsonl"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
@@ -207,8 +269,7 @@ def test_mpi_calibration_matches_serial(serial_run: dict, tmp_path: Path) -> Non
     serial one exactly."""
     out = tmp_path / "cal-mpi"
     shutil.copytree(serial_run["dir"] / "specimen", out / "specimen")  # packed once, reused
-    proc = _fjcal("calibrate", str(serial_run["case_file"]), "--out", str(out), cwd=tmp_path,
-                  mpi=2)
+    proc = _fjcal("calibrate", str(serial_run["case_file"]), "--out", str(out), cwd=tmp_path, mpi=2)
     assert proc.returncode == serial_run["proc"].returncode, proc.stderr[-3000:]
     summary = json.loads((out / "calibration.json").read_text())
     ref = serial_run["summary"]
@@ -222,8 +283,9 @@ def test_bad_case_file_is_rejected_before_anything_runs(tmp_path: Path) -> None:
     bad["micro"]["kratio"] = -1.0
     case_file = tmp_path / "bad.yaml"
     case_file.write_text(yaml.safe_dump(bad))
-    proc = _fjcal("calibrate", str(case_file), "--out", str(tmp_path / "out"), cwd=tmp_path,
-                  check=False)
+    proc = _fjcal(
+        "calibrate", str(case_file), "--out", str(tmp_path / "out"), cwd=tmp_path, check=False
+    )
     assert proc.returncode == 2
     assert "micro.kratio" in proc.stderr and "-1.0" in proc.stderr
     assert not (tmp_path / "out").exists()
@@ -238,13 +300,18 @@ def _levels_case_dict(targets: dict[str, float]) -> dict:
     series of so few discs often has no Hoek-Brown envelope; the stub tests change the
     resolution between levels.)"""
     case = _case_dict(targets)
-    case["calibration"].update({
-        "max_iterations": 4, "outer_iterations": 2, "replicates": 2, "verify_replicates": 1,
-        "levels": [
-            {"resolution": 8, "step_strain": 4.0e-7, "tolerance": 0.15, "replicates": 1},
-            {"resolution": 8, "step_strain": 2.0e-7, "tolerance": 0.1},
-        ],
-    })
+    case["calibration"].update(
+        {
+            "max_iterations": 4,
+            "outer_iterations": 2,
+            "replicates": 2,
+            "verify_replicates": 1,
+            "levels": [
+                {"resolution": 8, "step_strain": 4.0e-7, "tolerance": 0.15, "replicates": 1},
+                {"resolution": 8, "step_strain": 2.0e-7, "tolerance": 0.1},
+            ],
+        }
+    )
     return case
 
 
@@ -258,8 +325,9 @@ def test_levels_run_through_the_cli(levels_run: dict) -> None:
     and 12, plus the held-out seed 1011), level 2 starting from level 1's micro-properties;
     calibration.json lists the levels and the verification, report.md shows them."""
     s, run = levels_run["summary"], levels_run["dir"]
-    assert levels_run["proc"].returncode == (0 if s["converged"] else 1), \
-        levels_run["proc"].stderr[-3000:]
+    assert levels_run["proc"].returncode == (0 if s["converged"] else 1), levels_run["proc"].stderr[
+        -3000:
+    ]
     assert [lv["dir"] for lv in s["levels"]] == ["level-1", "level-2"]
     assert [lv["step_strain"] for lv in s["levels"]] == [4.0e-7, 2.0e-7]
     assert s["levels"][0]["replicates"] == [11] and s["levels"][1]["replicates"] == [11, 12]
@@ -286,17 +354,34 @@ def test_levels_run_through_the_cli(levels_run: dict) -> None:
 
 @pytest.mark.mpi
 @pytest.mark.skipif(not (Path(sys.prefix) / "bin" / "mpiexec").exists(), reason="no mpiexec")
-def test_levels_killed_under_mpi_resume_to_the_serial_result(levels_run: dict,
-                                                             tmp_path: Path) -> None:
+def test_levels_killed_under_mpi_resume_to_the_serial_result(
+    levels_run: dict, tmp_path: Path
+) -> None:
     """The levels case on 2 MPI ranks (the tests of both packings side by side), killed with
     kill -9 in the middle of level 2 while its packings' tests run, then resumed serially: the
     calibration.json of the uninterrupted serial run (but wall times)."""
     out = tmp_path / "cal"
-    cmd = [str(Path(sys.prefix) / "bin" / "mpiexec"), "-n", "2", sys.executable, "-m",
-           "fjcal.cli", "calibrate", str(levels_run["case_file"]), "--out", str(out)]
+    cmd = [
+        str(Path(sys.prefix) / "bin" / "mpiexec"),
+        "-n",
+        "2",
+        sys.executable,
+        "-m",
+        "fjcal.cli",
+        "calibrate",
+        str(levels_run["case_file"]),
+        "--out",
+        str(out),
+    ]
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        cmd,
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     record = out / "level-2" / "record.jsonl"
     deadline = time.monotonic() + 600
     while time.monotonic() < deadline and proc.poll() is None:
@@ -311,12 +396,14 @@ def test_levels_killed_under_mpi_resume_to_the_serial_result(levels_run: dict,
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert json.loads((out / "calibration.json").read_text())["flag"] == "running"
-    resumed = _fjcal("calibrate", str(levels_run["case_file"]), "--out", str(out), "--resume",
-                     cwd=tmp_path)
+    resumed = _fjcal(
+        "calibrate", str(levels_run["case_file"]), "--out", str(out), "--resume", cwd=tmp_path
+    )
     assert resumed.returncode == levels_run["proc"].returncode, resumed.stderr[-3000:]
     summary = json.loads((out / "calibration.json").read_text())
     assert comparable(summary) == comparable(levels_run["summary"])
-    again = _fjcal("calibrate", str(levels_run["case_file"]), "--out", str(out), "--resume",
-                   cwd=tmp_path)
+    again = _fjcal(
+        "calibrate", str(levels_run["case_file"]), "--out", str(out), "--resume", cwd=tmp_path
+    )
     assert "already finished" in again.stderr and again.returncode == resumed.returncode
     assert json.loads((out / "calibration.json").read_text()) == summary

@@ -86,11 +86,23 @@ def test_schema_defaults_are_the_rewan_case() -> None:
 def test_levels_round_trip_and_give_each_level_its_case() -> None:
     from fjcal.config import Level
 
-    data = {"name": "t", "calibration": {"replicates": 3, "levels": [
-        {"resolution": 10, "step_strain": "1e-7", "tolerance": 0.05, "replicates": 1,
-         "sample_every": 100, "triaxial_post_peak_drop": 0.2},
-        {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
-    ]}}
+    data = {
+        "name": "t",
+        "calibration": {
+            "replicates": 3,
+            "levels": [
+                {
+                    "resolution": 10,
+                    "step_strain": "1e-7",
+                    "tolerance": 0.05,
+                    "replicates": 1,
+                    "sample_every": 100,
+                    "triaxial_post_peak_drop": 0.2,
+                },
+                {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
+            ],
+        },
+    }
     case = case_from_dict(data)
     assert case.calibration.levels == (
         Level(10, 1.0e-7, 0.05, replicates=1, sample_every=100, triaxial_post_peak_drop=0.2),
@@ -98,9 +110,14 @@ def test_levels_round_trip_and_give_each_level_its_case() -> None:
     )
     assert case_from_dict(case.to_dict()) == case
     coarse = case.level_case(case.calibration.levels[0])
-    assert (coarse.packing.resolution, coarse.loading.step_strain, coarse.loading.sample_every,
-            coarse.loading.triaxial_post_peak_drop, coarse.calibration.tolerance,
-            coarse.calibration.replicates) == (10, 1.0e-7, 100, 0.2, 0.05, 1)
+    assert (
+        coarse.packing.resolution,
+        coarse.loading.step_strain,
+        coarse.loading.sample_every,
+        coarse.loading.triaxial_post_peak_drop,
+        coarse.calibration.tolerance,
+        coarse.calibration.replicates,
+    ) == (10, 1.0e-7, 100, 0.2, 0.05, 1)
     assert coarse.calibration.levels == () and coarse.replicate_seeds() == (20230607,)
     fine = case.level_case(case.calibration.levels[1])
     assert fine == replace(case, calibration=replace(case.calibration, levels=()))
@@ -258,54 +275,128 @@ _BAD: list[tuple[str, dict[str, Any], str, str]] = [
     ("sample-every", {"loading": {"sample_every": 0}}, "loading.sample_every", "0"),
     ("stages", {"loading": {"triaxial_stages": 1}}, "loading.triaxial_stages", "1"),
     ("step-strain", {"loading": {"step_strain": 0.0}}, "loading.step_strain", "0.0"),
-    ("tri-drop", {"loading": {"triaxial_post_peak_drop": 1.0}}, "loading.triaxial_post_peak_drop",
-     "1.0"),
+    (
+        "tri-drop",
+        {"loading": {"triaxial_post_peak_drop": 1.0}},
+        "loading.triaxial_post_peak_drop",
+        "1.0",
+    ),
     ("method", {"calibration": {"method": "newton"}}, "calibration.method", "'newton'"),
     ("tolerance", {"calibration": {"tolerance": 0.5}}, "calibration.tolerance", "0.5"),
     ("max-iter", {"calibration": {"max_iterations": 2}}, "calibration.max_iterations", "2"),
     ("outer-iter", {"calibration": {"outer_iterations": 0}}, "calibration.outer_iterations", "0"),
     ("initial-ten", {"calibration": {"initial_ten": -5.0}}, "calibration.initial_ten", "-5.0"),
     ("replicates-zero", {"calibration": {"replicates": 0}}, "calibration.replicates", "0"),
-    ("verify-negative", {"calibration": {"verify_replicates": -1}},
-     "calibration.verify_replicates", "-1"),
+    (
+        "verify-negative",
+        {"calibration": {"verify_replicates": -1}},
+        "calibration.verify_replicates",
+        "-1",
+    ),
     ("levels-not-list", {"calibration": {"levels": 5}}, "calibration.levels", "5"),
     ("levels-empty", {"calibration": {"levels": []}}, "calibration.levels", "[]"),
-    ("levels-coarser", {"calibration": {"levels": [
-        {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
-        {"resolution": 10, "step_strain": 1.1e-8, "tolerance": 0.03}]}},
-     "calibration.levels[1].resolution", "10"),
-    ("levels-faster", {"calibration": {"levels": [
-        {"resolution": 10, "step_strain": 1.0e-8, "tolerance": 0.05},
-        {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03}]}},
-     "calibration.levels[1].step_strain", "1.1e-08"),
-    ("levels-looser", {"calibration": {"levels": [
-        {"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.02},
-        {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03}]}},
-     "calibration.levels[1].tolerance", "0.03"),
-    ("levels-missing-key", {"calibration": {"levels": [
-        {"resolution": 10, "tolerance": 0.05}]}},
-     "calibration.levels[0].step_strain", "required key is missing"),
-    ("levels-unknown-key", {"calibration": {"levels": [
-        {"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.05, "rate": 2}]}},
-     "calibration.levels[0].rate", "2"),
-    ("levels-bad-value", {"calibration": {"levels": [
-        {"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.05, "replicates": 0}]}},
-     "calibration.levels[0].replicates", "0"),
-    ("levels-last-not-the-case", {"calibration": {"levels": [
-        {"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.05}]}},
-     "calibration.levels[0].resolution", "must equal packing.resolution = 20"),
-    ("levels-repeat", {"calibration": {"levels": [
-        {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
-        {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03}]}},
-     "calibration.levels[1]", "repeats calibration.levels[0]"),
+    (
+        "levels-coarser",
+        {
+            "calibration": {
+                "levels": [
+                    {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
+                    {"resolution": 10, "step_strain": 1.1e-8, "tolerance": 0.03},
+                ]
+            }
+        },
+        "calibration.levels[1].resolution",
+        "10",
+    ),
+    (
+        "levels-faster",
+        {
+            "calibration": {
+                "levels": [
+                    {"resolution": 10, "step_strain": 1.0e-8, "tolerance": 0.05},
+                    {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
+                ]
+            }
+        },
+        "calibration.levels[1].step_strain",
+        "1.1e-08",
+    ),
+    (
+        "levels-looser",
+        {
+            "calibration": {
+                "levels": [
+                    {"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.02},
+                    {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
+                ]
+            }
+        },
+        "calibration.levels[1].tolerance",
+        "0.03",
+    ),
+    (
+        "levels-missing-key",
+        {"calibration": {"levels": [{"resolution": 10, "tolerance": 0.05}]}},
+        "calibration.levels[0].step_strain",
+        "required key is missing",
+    ),
+    (
+        "levels-unknown-key",
+        {
+            "calibration": {
+                "levels": [{"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.05, "rate": 2}]
+            }
+        },
+        "calibration.levels[0].rate",
+        "2",
+    ),
+    (
+        "levels-bad-value",
+        {
+            "calibration": {
+                "levels": [
+                    {"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.05, "replicates": 0}
+                ]
+            }
+        },
+        "calibration.levels[0].replicates",
+        "0",
+    ),
+    (
+        "levels-last-not-the-case",
+        {"calibration": {"levels": [{"resolution": 10, "step_strain": 1.0e-7, "tolerance": 0.05}]}},
+        "calibration.levels[0].resolution",
+        "must equal packing.resolution = 20",
+    ),
+    (
+        "levels-repeat",
+        {
+            "calibration": {
+                "levels": [
+                    {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
+                    {"resolution": 20, "step_strain": 1.1e-8, "tolerance": 0.03},
+                ]
+            }
+        },
+        "calibration.levels[1]",
+        "repeats calibration.levels[0]",
+    ),
     ("fast-zero", {"loading": {"fast_factor": 0}}, "loading.fast_factor", "0"),
     ("fast-big", {"loading": {"fast_factor": 32.0}}, "loading.fast_factor", "32.0"),
     ("fast-slow", {"loading": {"fast_factor": 0.5}}, "loading.fast_factor", "0.5"),
-    ("fast-cracks", {"loading": {"fast_crack_fraction": 0.0}}, "loading.fast_crack_fraction",
-     "0.0"),
+    (
+        "fast-cracks",
+        {"loading": {"fast_crack_fraction": 0.0}},
+        "loading.fast_crack_fraction",
+        "0.0",
+    ),
     ("ranks-per-test", {"parallel": {"ranks_per_test": 0}}, "parallel.ranks_per_test", "0"),
-    ("ranks-per-test-float", {"parallel": {"ranks_per_test": 1.5}}, "parallel.ranks_per_test",
-     "1.5"),
+    (
+        "ranks-per-test-float",
+        {"parallel": {"ranks_per_test": 1.5}},
+        "parallel.ranks_per_test",
+        "1.5",
+    ),
     ("seed-negative", {"seed": -1}, "seed", "-1"),
     ("seed-str", {"seed": "abc"}, "seed", "'abc'"),
     ("unknown-micro", {"micro": {"kratoi": 2.0}}, "micro.kratoi", "2.0"),

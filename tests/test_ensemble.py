@@ -42,11 +42,13 @@ def test_ensemble_statistics_by_hand():
     # strengths: c = 30, 33, 36 (mean 33), t = 3, 3, 4 (mean 10/3); ratio 9.9;
     # z_k = 9.9 (c_k/33 - 3 t_k/10) = 9.9 (10/11 - 9/10, 1 - 9/10, 12/11 - 12/10)
     #     = 0.09, 0.99, -1.08 -> mean 0, s^2 = (0.0081 + 0.9801 + 1.1664) / 2 = 1.0773
-    ens = ensemble([
-        {"E": 10.0, "sigma_c": 30.0, "sigma_t": 3.0},
-        {"E": 11.0, "sigma_c": 33.0, "sigma_t": 3.0},
-        {"E": 13.0, "sigma_c": 36.0, "sigma_t": 4.0, "phi": 50.0},
-    ])
+    ens = ensemble(
+        [
+            {"E": 10.0, "sigma_c": 30.0, "sigma_t": 3.0},
+            {"E": 11.0, "sigma_c": 33.0, "sigma_t": 3.0},
+            {"E": 13.0, "sigma_c": 36.0, "sigma_t": 4.0, "phi": 50.0},
+        ]
+    )
     assert ens.macro["E"] == pytest.approx(34 / 3, rel=1e-15)
     assert ens.standard_errors["E"] == pytest.approx(math.sqrt(7 / 9), rel=1e-14)
     assert ens.macro["ratio"] == pytest.approx(9.9, rel=1e-14)
@@ -59,8 +61,11 @@ def test_ensemble_statistics_by_hand():
 
 
 def test_verification_statistics_by_hand():
-    values = {"E": [9.0, 10.0, None, 12.0], "sigma_c": [30.0, 36.0, 33.0, None],
-              "sigma_t": [3.0, 4.0, 3.0, 3.0]}
+    values = {
+        "E": [9.0, 10.0, None, 12.0],
+        "sigma_c": [30.0, 36.0, 33.0, None],
+        "sigma_t": [3.0, 4.0, 3.0, 3.0],
+    }
     targets = {"E": 10.0, "sigma_c": 32.0, "sigma_t": 3.0, "ratio": 10.0, "phi": 50.0}
     st = verification_statistics(values, targets, ("E", "ratio", "phi"))
     assert st["E"]["n"] == 3 and st["E"]["mean"] == pytest.approx(31 / 3)
@@ -148,8 +153,7 @@ def test_standard_error_above_half_the_tolerance_is_named_with_the_fix(tmp_path,
     log and the report say so and name the fix; E (SE 2.0 %) too, sigma_t's SE 1.5 % too."""
     rock = SyntheticRock(scatter=SCATTER)
     with caplog.at_level(logging.WARNING, logger="fjcal.calibrate"):
-        result = calibrate(make_case(replicates=3), rock, tmp_path, method="secant",
-                           tolerance=0.02)
+        result = calibrate(make_case(replicates=3), rock, tmp_path, method="secant", tolerance=0.02)
     text = caplog.text
     assert "nu: standard error" in text and "exceeds half the tolerance (1.00%)" in text
     assert "use more replicates (calibration.replicates" in text
@@ -185,8 +189,7 @@ def test_the_solver_does_not_chase_noise(method):
             s = make_solver(method, 1.0, direction=1, tol=tol, max_iterations=12)
             while not s.done:
                 x = s.ask()
-                s.tell(x, 0.8 * math.log(x / 1.3) + sigma * _z(x, k),
-                       se=sigma if aware else None)
+                s.tell(x, 0.8 * math.log(x / 1.3) + sigma * _z(x, k), se=sigma if aware else None)
             r = s.result()
             iterations[aware] += r.iterations
             flags[aware].append(r.flag)
@@ -218,11 +221,13 @@ def test_a_noisy_calibration_stops_with_the_flag_instead_of_chasing(tmp_path, mo
     noise until a pair runs out of iterations; with them it ends the unresolvable pairs with
     flag ``noise_limited`` in far fewer evaluations, and says why."""
     case = make_case(replicates=4, max_iterations=12)
-    new = calibrate(case, SyntheticRock(noise=0.03), tmp_path / "new", method="bisect",
-                    tolerance=0.015)
+    new = calibrate(
+        case, SyntheticRock(noise=0.03), tmp_path / "new", method="bisect", tolerance=0.015
+    )
     monkeypatch.setattr(Calibrator, "relative_se", lambda self, ev, key, target=None: None)
-    old = calibrate(case, SyntheticRock(noise=0.03), tmp_path / "old", method="bisect",
-                    tolerance=0.015)
+    old = calibrate(
+        case, SyntheticRock(noise=0.03), tmp_path / "old", method="bisect", tolerance=0.015
+    )
     assert old.flag == "maxiter"
     assert not any(p.result.flag == "noise_limited" for p in old.pairs)
     assert new.flag == "noise_limited"
@@ -239,11 +244,19 @@ def test_held_out_verification_on_unseen_packings(tmp_path):
     """Three further packings (seeds 1007-1009, never used by the calibration) at the final
     micro-properties: mean, sd, n and error of every property against the targets, in
     calibration.json and beside Table 4."""
-    held = {1007: {"E": 0.03, "sigma_c": -0.05}, 1008: {"E": -0.01, "sigma_c": -0.02},
-            1009: {"E": 0.04, "sigma_c": -0.08}}
+    held = {
+        1007: {"E": 0.03, "sigma_c": -0.05},
+        1008: {"E": -0.01, "sigma_c": -0.02},
+        1009: {"E": 0.04, "sigma_c": -0.08},
+    }
     rock = SyntheticRock(scatter={**SCATTER, **held})
-    result = calibrate(make_case(replicates=3, verify_replicates=3), rock, tmp_path,
-                       method="secant", tolerance=0.05)
+    result = calibrate(
+        make_case(replicates=3, verify_replicates=3),
+        rock,
+        tmp_path,
+        method="secant",
+        tolerance=0.05,
+    )
     assert result.converged
     assert rock.seeds_seen[-1] == (1007, 1008, 1009)
     assert all(s == SEEDS for s in rock.seeds_seen[:-1])
@@ -268,15 +281,17 @@ def test_held_out_verification_on_unseen_packings(tmp_path):
     report = write_report(result, tmp_path / "record.jsonl", tmp_path).read_text()
     assert "| Held-out mean | Held-out sd (n) | Held-out error (%) |" in report
     e = summary["verification"]["E"]
-    assert f"| {e['mean'] / 1e9:.2f} | {e['sd'] / 1e9:.3f} (3) | {100 * e['error']:+.2f} |" \
-        in report
+    assert (
+        f"| {e['mean'] / 1e9:.2f} | {e['sd'] / 1e9:.3f} (3) | {100 * e['error']:+.2f} |" in report
+    )
     assert "never used (seeds 1007, 1008, 1009)" in report
 
 
 def test_a_failed_held_out_packing_is_named_and_left_out(tmp_path):
     rock = SyntheticRock(fail_on="tension", fail_after=0, fail_seed=1008)
-    result = calibrate(make_case(verify_replicates=3), rock, tmp_path, method="secant",
-                       tolerance=0.05)
+    result = calibrate(
+        make_case(verify_replicates=3), rock, tmp_path, method="secant", tolerance=0.05
+    )
     assert result.converged
     assert result.verification["sigma_t"]["n"] == 2 and result.verification["E"]["n"] == 3
     assert result.verification["ratio"]["n"] == 2
@@ -301,7 +316,7 @@ def test_verification_off_and_skipped(tmp_path):
     assert failed.verification_run == {
         "seeds": [1007, 1008],
         "skipped": "the evaluation at the calibrated micro-properties gave no phi (flag "
-                   "failed); the held-out packings would not either",
+        "failed); the held-out packings would not either",
     }
     assert all(s == (7,) for s in rock.seeds_seen)
 
@@ -350,9 +365,11 @@ class ResolutionRock(SyntheticRock):
 
 def _factory(made: dict, **kw):
     def lab_for(level_case, level_dir):
-        rock = made.setdefault(level_dir.name, ResolutionRock(level_case.packing.resolution,
-                                                              scatter=SCATTER, **kw))
+        rock = made.setdefault(
+            level_dir.name, ResolutionRock(level_case.packing.resolution, scatter=SCATTER, **kw)
+        )
         return rock
+
     return lab_for
 
 
@@ -381,13 +398,19 @@ def test_levels_chain_each_from_the_previous_result(tmp_path):
     assert summary["lab_calls"] == one["lab_calls"] + two["lab_calls"]
     assert summary["start"] is None
     assert [lv["dir"] for lv in summary["levels"]] == ["level-1", "level-2"]
-    assert [(lv["resolution"], lv["step_strain"], lv["tolerance"]) for lv in summary["levels"]] \
-        == [(10, 1.0e-7, 0.05), (20, 1.1e-8, 0.03)]
+    assert [(lv["resolution"], lv["step_strain"], lv["tolerance"]) for lv in summary["levels"]] == [
+        (10, 1.0e-7, 0.05),
+        (20, 1.1e-8, 0.03),
+    ]
     assert summary["levels"][0]["micro"] == one["micro"]
     assert all(e["level"] == 2 for e in first)
     # a cold level-2 calibration alone needs more evaluations than the fine level of the chain
-    cold = calibrate(make_case(replicates=2), ResolutionRock(20, scatter=SCATTER),
-                     tmp_path / "cold", method="secant")
+    cold = calibrate(
+        make_case(replicates=2),
+        ResolutionRock(20, scatter=SCATTER),
+        tmp_path / "cold",
+        method="secant",
+    )
     assert two["iterations"] < cold.iterations
     from fjcal.report import rewrite_report
 
@@ -413,17 +436,23 @@ def test_resume_mid_level_and_mid_replicates_gives_the_identical_calibration(
     then resumed: the same calibration.json (but wall times), no lab call repeated."""
     ref, calls = levels_ref
     run = tmp_path / "run"
-    kill_at = {"level-1": ("level-1", calls["level-1"] // 2),
-               "level-2": ("level-2", calls["level-2"] // 2),
-               "verification": ("level-2", calls["level-2"])}[where]
-    made: dict = {kill_at[0]: ResolutionRock(20 if kill_at[0] == "level-2" else 10,
-                                             scatter=SCATTER, interrupt_on_call=kill_at[1])}
+    kill_at = {
+        "level-1": ("level-1", calls["level-1"] // 2),
+        "level-2": ("level-2", calls["level-2"] // 2),
+        "verification": ("level-2", calls["level-2"]),
+    }[where]
+    made: dict = {
+        kill_at[0]: ResolutionRock(
+            20 if kill_at[0] == "level-2" else 10, scatter=SCATTER, interrupt_on_call=kill_at[1]
+        )
+    }
     with pytest.raises(KeyboardInterrupt):
         calibrate(_levels_case(verify_replicates=2), _factory(made), run, method="brent")
     assert json.loads((run / "calibration.json").read_text())["flag"] == "running"
     again: dict = {}
-    result = calibrate(_levels_case(verify_replicates=2), _factory(again), run, method="brent",
-                       resume=True)
+    result = calibrate(
+        _levels_case(verify_replicates=2), _factory(again), run, method="brent", resume=True
+    )
     summary = json.loads((run / "calibration.json").read_text())
     assert comparable(summary) == comparable(ref)
     assert result.lab_calls == ref["lab_calls"]

@@ -88,8 +88,13 @@ def _child_env(workdir: Path) -> dict[str, str]:
     on PYTHONPATH only if ``import fjcal`` fails without it (source tree, no install)."""
     env = dict(os.environ)
     env["FJCAL_PLUGIN"] = str(plugin_path())
-    probe = subprocess.run([sys.executable, "-c", "import fjcal"], cwd=workdir, env=env,
-                           capture_output=True, check=False)
+    probe = subprocess.run(
+        [sys.executable, "-c", "import fjcal"],
+        cwd=workdir,
+        env=env,
+        capture_output=True,
+        check=False,
+    )
     if probe.returncode != 0:
         import fjcal
 
@@ -101,10 +106,25 @@ def _child_env(workdir: Path) -> dict[str, str]:
 def _mpirun(workdir: Path, *args: str) -> dict[str, np.ndarray]:
     """Run the helper under ``mpiexec -n 2`` and load the .npz it writes."""
     out = workdir / f"{args[0]}-np{NPROCS}.npz"
-    cmd = [str(MPIEXEC), "-n", str(NPROCS), sys.executable, str(HELPER_PATH), args[0], str(out),
-           *args[1:]]
-    proc = subprocess.run(cmd, cwd=workdir, env=_child_env(workdir), capture_output=True,
-                          text=True, timeout=600, check=False)
+    cmd = [
+        str(MPIEXEC),
+        "-n",
+        str(NPROCS),
+        sys.executable,
+        str(HELPER_PATH),
+        args[0],
+        str(out),
+        *args[1:],
+    ]
+    proc = subprocess.run(
+        cmd,
+        cwd=workdir,
+        env=_child_env(workdir),
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
     assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}"
     with np.load(out) as data:
         result = {key: data[key] for key in data.files}
@@ -254,8 +274,11 @@ def _serial_strength(workdir: Path, seed: int, mode: str) -> np.ndarray:
 @pytest.fixture(scope="module")
 def strength_serial(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[int, str], np.ndarray]:
     workdir = tmp_path_factory.mktemp("strength")
-    return {(seed, mode): _serial_strength(workdir, seed, mode)
-            for seed in (SEED_A, SEED_B) for mode in H.STR_MODES}
+    return {
+        (seed, mode): _serial_strength(workdir, seed, mode)
+        for seed in (SEED_A, SEED_B)
+        for mode in H.STR_MODES
+    }
 
 
 def _truncated(mode: str) -> Any:
@@ -365,8 +388,17 @@ def _omega_max(lattice: Any) -> float:
         ri, rj = r[i] + gap / 2, r[j] + gap / 2
         for coef, rows in (
             (k_ax[k], {3 * j: nx, 3 * j + 1: ny, 3 * i: -nx, 3 * i + 1: -ny}),
-            (k_sh[k], {3 * j: -ny, 3 * j + 1: nx, 3 * i: ny, 3 * i + 1: -nx,
-                       3 * j + 2: -rj, 3 * i + 2: -ri}),
+            (
+                k_sh[k],
+                {
+                    3 * j: -ny,
+                    3 * j + 1: nx,
+                    3 * i: ny,
+                    3 * i + 1: -nx,
+                    3 * j + 2: -rj,
+                    3 * i + 2: -ri,
+                },
+            ),
             (k_be[k], {3 * j + 2: 1.0, 3 * i + 2: -1.0}),
         ):
             vec = np.zeros(3 * n)
@@ -390,7 +422,8 @@ def _energies(lmp: Any, lattice: Any) -> tuple[float, float, float, float]:
 
     x, v, w, m, r = atom("x"), atom("v"), atom("omega"), atom("rmass"), atom("radius")
     kinetic = 0.5 * np.sum(m * (v[:, 0] ** 2 + v[:, 1] ** 2)) + 0.5 * np.sum(
-        0.5 * m * r**2 * w[:, 2] ** 2)  # disc inertia m r^2 / 2 (fix nve/sphere disc)
+        0.5 * m * r**2 * w[:, 2] ** 2
+    )  # disc inertia m r^2 / 2 (fix nve/sphere disc)
     rows = np.atleast_2d(np.asarray(lmp.numpy.extract_compute("bl", STYLE_LOCAL, TYPE_ARRAY)))
     pairs = np.atleast_2d(np.asarray(lmp.numpy.extract_compute("pl", STYLE_LOCAL, TYPE_ARRAY)))
     pairs = pairs.astype(np.int64) - 1
@@ -411,24 +444,40 @@ def _energy_history(data: Path, lattice: Any, dt: float) -> np.ndarray:
     nsteps = int(round(E_TIME / dt))
     chunk = nsteps // 100
     with open_lammps() as lmp:
-        lmp.commands_list([
-            "dimension 2", "units si", "atom_style bpm/sphere", "boundary f f p", "newton on",
-            "comm_modify vel yes", f"read_data {data}", f"set type 1 density/disc {H.DENSITY!r}",
-            "special_bonds lj 0 1 1 coul 0 1 1", "pair_style zero 0.003", "pair_coeff * *",
-            "bond_style flatjoint nr 3 seed 5",
-            (f"bond_coeff 1 emod {E_EMOD!r} kratio {E_KRATIO!r} ten 1e12 coh 1e12 fa 30 "
-             f"fric 0.5 rmul {E_RMUL!r}"),
-            "fix integrate all nve/sphere disc", "fix planar all enforce2d", f"timestep {dt!r}",
-            "compute bl all bond/local dist b5 b6 b7",
-            "compute pl all property/local batom1 batom2",
-            "compute cr all flatjoint/cracks", "thermo 0",
-        ])
+        lmp.commands_list(
+            [
+                "dimension 2",
+                "units si",
+                "atom_style bpm/sphere",
+                "boundary f f p",
+                "newton on",
+                "comm_modify vel yes",
+                f"read_data {data}",
+                f"set type 1 density/disc {H.DENSITY!r}",
+                "special_bonds lj 0 1 1 coul 0 1 1",
+                "pair_style zero 0.003",
+                "pair_coeff * *",
+                "bond_style flatjoint nr 3 seed 5",
+                (
+                    f"bond_coeff 1 emod {E_EMOD!r} kratio {E_KRATIO!r} ten 1e12 coh 1e12 fa 30 "
+                    f"fric 0.5 rmul {E_RMUL!r}"
+                ),
+                "fix integrate all nve/sphere disc",
+                "fix planar all enforce2d",
+                f"timestep {dt!r}",
+                "compute bl all bond/local dist b5 b6 b7",
+                "compute pl all property/local batom1 batom2",
+                "compute cr all flatjoint/cracks",
+                "thermo 0",
+            ]
+        )
         rng = np.random.default_rng(5)
         for tag in range(1, lattice.n_atoms + 1):
             vx, vy = rng.normal(0.0, 0.05, 2)
             spin = rng.normal(0.0, 50.0)
-            lmp.command(f"set atom {tag} vx {float(vx)!r} vy {float(vy)!r} omega 0 0 "
-                        f"{float(spin)!r}")
+            lmp.command(
+                f"set atom {tag} vx {float(vx)!r} vy {float(vy)!r} omega 0 0 {float(spin)!r}"
+            )
         lmp.command("run 0")
         history = [_energies(lmp, lattice)]
         for _ in range(nsteps // chunk):

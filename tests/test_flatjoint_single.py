@@ -224,8 +224,12 @@ def test_shear_to_failure_without_normal_stress(lmp: Any) -> None:
     (Second-order effects of the rotating normal, u_s^2/(2 d) ~ 2.5e-10 m of opening, shift
     the failure by < 0.03 step.)  After failure the open faces carry nothing.
     """
-    build(lmp, [(0.0, 0.0), (2 * RADIUS, 0.0)], [(1, 2)],
-          bond_coeff=coeff(ten=1e9, coh=1.005e6, fa=30.0))
+    build(
+        lmp,
+        [(0.0, 0.0), (2 * RADIUS, 0.0)],
+        [(1, 2)],
+        bond_coeff=coeff(ten=1e9, coh=1.005e6, fa=30.0),
+    )
     lmp.commands_string(
         """
         group two id 2
@@ -254,8 +258,12 @@ def test_shear_to_failure_with_compressive_preload(lmp: Any) -> None:
     timestep 20 + 118 = 138. Just before (shear step 117) the normal force on disc 2 is
     +k_n * 2R * t * delta_n = +600 N and the shear force -1e12 * 2e-3 * 1.17e-6 = -2340 N.
     """
-    build(lmp, [(0.0, 0.0), (2 * RADIUS, 0.0)], [(1, 2)],
-          bond_coeff=coeff(ten=1e9, coh=1.005e6, fa=30.0))
+    build(
+        lmp,
+        [(0.0, 0.0), (2 * RADIUS, 0.0)],
+        [(1, 2)],
+        bond_coeff=coeff(ten=1e9, coh=1.005e6, fa=30.0),
+    )
     lmp.commands_string(
         """
         group two id 2
@@ -299,8 +307,7 @@ def test_bending_breaks_elements_one_at_a_time(lmp: Any) -> None:
     disc 1 is -M - r_i fs = 0.5 - 1.0 = -0.5 N m.
     """
     period = 2 * math.pi / 10.0
-    build(lmp, [(0.0, 0.0), (2 * RADIUS, 0.0)], [(1, 2)], style="nr 4",
-          bond_coeff=coeff(coh=1e12))
+    build(lmp, [(0.0, 0.0), (2 * RADIUS, 0.0)], [(1, 2)], style="nr 4", bond_coeff=coeff(coh=1e12))
     lmp.commands_string(
         f"""
         group two id 2
@@ -403,8 +410,9 @@ def _swap_run(order: str, bond: tuple[int, int]) -> dict[str, np.ndarray]:
     atoms = [left, right] if order == "lr" else [right, left]
     kin = {"left": (-0.3, 0.1, 400.0), "right": (0.2, -0.2, -300.0)}
     with open_lammps() as lmp:
-        build(lmp, atoms, [bond], style="nr 3",
-              bond_coeff=coeff(ten=5e5, coh=1e6, fa=20.0), dt=5e-8)
+        build(
+            lmp, atoms, [bond], style="nr 3", bond_coeff=coeff(ten=5e5, coh=1e6, fa=20.0), dt=5e-8
+        )
         names = ["left", "right"] if order == "lr" else ["right", "left"]
         for tag, name in enumerate(names, start=1):
             vx, vy, w = kin[name]
@@ -512,8 +520,13 @@ def test_axial_oscillation_period_and_amplitude(lmp: Any) -> None:
     oscillates between 0 and m v^2 = 8.3252e-7 J, and its peaks stay put (no damping, energy 0
     from the bond).
     """
-    build(lmp, [(0.0, 0.0), (2 * RADIUS, 0.0)], [(1, 2)],
-          bond_coeff=coeff(ten=1e12, coh=1e12), dt=1e-8)
+    build(
+        lmp,
+        [(0.0, 0.0), (2 * RADIUS, 0.0)],
+        [(1, 2)],
+        bond_coeff=coeff(ten=1e12, coh=1e12),
+        dt=1e-8,
+    )
     lmp.commands_string(
         """
         velocity all set 0 0 0
@@ -530,8 +543,10 @@ def test_axial_oscillation_period_and_amplitude(lmp: Any) -> None:
     )
     n = 3700
     rec = np.array(
-        [[lmp.extract_fix("rec", STYLE_GLOBAL, TYPE_ARRAY, i, j) for j in range(2)]
-         for i in range(n)]
+        [
+            [lmp.extract_fix("rec", STYLE_GLOBAL, TYPE_ARRAY, i, j) for j in range(2)]
+            for i in range(n)
+        ]
     )
     sep, kin = rec[:, 0], rec[:, 1]
     dt = 1e-8
@@ -599,8 +614,12 @@ def test_slid_joint_turns_into_disc_contact(lmp: Any) -> None:
     """
     delta = 1.0e-6
     period = 2 * math.pi / 1000.0
-    build(lmp, [(0.0, 0.0), (2 * RADIUS - delta, 0.0)], [(1, 2)],
-          bond_coeff=coeff(rmul=0.1, bonded="no"))
+    build(
+        lmp,
+        [(0.0, 0.0), (2 * RADIUS - delta, 0.0)],
+        [(1, 2)],
+        bond_coeff=coeff(rmul=0.1, bonded="no"),
+    )
     lmp.commands_string(
         f"""
         group two id 2
@@ -628,11 +647,19 @@ GOOD_STYLE = "bond_style flatjoint nr 2"
 GOOD_COEFF = coeff()
 
 
-def _deck(style: str = GOOD_STYLE, bond_coeff: str = GOOD_COEFF, *, dimension: int = 2,
-          atom_style: str = "bpm/sphere", comm: str = "comm_modify vel yes",
-          newton: str = "newton on", special: str = "special_bonds lj 0 1 1 coul 0 1 1",
-          integrate: str = "fix integrate all nve/sphere disc",
-          planar: str = "fix planar all enforce2d", box_bonds: int = 4) -> str:
+def _deck(
+    style: str = GOOD_STYLE,
+    bond_coeff: str = GOOD_COEFF,
+    *,
+    dimension: int = 2,
+    atom_style: str = "bpm/sphere",
+    comm: str = "comm_modify vel yes",
+    newton: str = "newton on",
+    special: str = "special_bonds lj 0 1 1 coul 0 1 1",
+    integrate: str = "fix integrate all nve/sphere disc",
+    planar: str = "fix planar all enforce2d",
+    box_bonds: int = 4,
+) -> str:
     box_z = "-0.001 0.001"
     radius = f"set type 1 diameter {2 * RADIUS}\nset type 1 density/disc {DENSITY}"
     if atom_style == "bond":
@@ -664,10 +691,14 @@ def _deck(style: str = GOOD_STYLE, bond_coeff: str = GOOD_COEFF, *, dimension: i
 
 
 BAD_INPUT = {
-    "missing rmul": (_deck(bond_coeff=GOOD_COEFF.replace(" rmul 1.0", "")),
-                     ["missing required coefficient rmul"]),
-    "missing coh": (_deck(bond_coeff=GOOD_COEFF.replace(" coh 20000000.0", "")),
-                    ["missing required coefficient coh"]),
+    "missing rmul": (
+        _deck(bond_coeff=GOOD_COEFF.replace(" rmul 1.0", "")),
+        ["missing required coefficient rmul"],
+    ),
+    "missing coh": (
+        _deck(bond_coeff=GOOD_COEFF.replace(" coh 20000000.0", "")),
+        ["missing required coefficient coh"],
+    ),
     "negative emod": (_deck(bond_coeff=coeff(emod=-1.0)), ["emod = -1", "> 0"]),
     "zero kratio": (_deck(bond_coeff=coeff(kratio=0.0)), ["kratio = 0", "> 0"]),
     "negative ten": (_deck(bond_coeff=coeff(ten=-5.0)), ["ten = -5", ">= 0"]),
@@ -681,40 +712,55 @@ BAD_INPUT = {
     "fa 90": (_deck(bond_coeff=coeff(fa=90.0)), ["fa = 90", "[0, 90)"]),
     "fa negative": (_deck(bond_coeff=coeff(fa=-1.0)), ["fa = -1", "[0, 90)"]),
     "gap0 with bonded yes": (_deck(bond_coeff=coeff(gap0=1e-6)), ["gap0", "bonded no"]),
-    "unknown coeff keyword": (_deck(bond_coeff=coeff(stiff=1.0)),
-                              ["Unknown bond_coeff flatjoint keyword: stiff"]),
+    "unknown coeff keyword": (
+        _deck(bond_coeff=coeff(stiff=1.0)),
+        ["Unknown bond_coeff flatjoint keyword: stiff"],
+    ),
     "nr zero": (_deck(style="bond_style flatjoint nr 0"), ["nr", "= 0", ">= 1"]),
     "nr missing": (_deck(style="bond_style flatjoint seed 5"), ["requires the nr keyword"]),
-    "unknown style keyword": (_deck(style="bond_style flatjoint nr 2 foo 1"),
-                              ["Unknown bond_style flatjoint keyword: foo"]),
+    "unknown style keyword": (
+        _deck(style="bond_style flatjoint nr 2 foo 1"),
+        ["Unknown bond_style flatjoint keyword: foo"],
+    ),
     "resmode 2": (_deck(style="bond_style flatjoint nr 2 resmode 2"), ["resmode = 2"]),
     "seed 0": (_deck(style="bond_style flatjoint nr 2 seed 0"), ["seed = 0"]),
     "3d": (_deck(dimension=3, integrate=""), ["2D only"]),
-    "no radius": (_deck(atom_style="bond", integrate=""),
-                  ["radius, omega and torque", "bpm/sphere"]),
+    "no radius": (
+        _deck(atom_style="bond", integrate=""),
+        ["radius, omega and torque", "bpm/sphere"],
+    ),
     "no ghost velocity": (_deck(comm=""), ["comm_modify vel yes"]),
     "newton bond off": (_deck(newton="newton on off"), ["newton_bond on"]),
-    "special lj": (_deck(special="special_bonds lj 0 0 0 coul 0 1 1"),
-                   ["special_bonds lj 0 1 1"]),
-    "special coul": (_deck(special="special_bonds lj 0 1 1 coul 0 0 0"),
-                     ["coul weights x 1 1"]),
-    "duplicate coeff keyword": (_deck(bond_coeff=GOOD_COEFF + " emod 4e9"),
-                                ["bond_coeff flatjoint: keyword emod is given twice"]),
-    "nr overflows an int": (_deck(style="bond_style flatjoint nr 2000000000"),
-                            ["nr (elements per joint) = 2000000000 is out of range",
-                             "<= 1073741817"]),
-    "nr overflows the per-atom state": (_deck(style="bond_style flatjoint nr 300000000"),
-                                        ["nr = 300000000 is too large for 4 bond slots per atom",
-                                         "2400000048 joint-state values per atom exceed"]),
+    "special lj": (_deck(special="special_bonds lj 0 0 0 coul 0 1 1"), ["special_bonds lj 0 1 1"]),
+    "special coul": (_deck(special="special_bonds lj 0 1 1 coul 0 0 0"), ["coul weights x 1 1"]),
+    "duplicate coeff keyword": (
+        _deck(bond_coeff=GOOD_COEFF + " emod 4e9"),
+        ["bond_coeff flatjoint: keyword emod is given twice"],
+    ),
+    "nr overflows an int": (
+        _deck(style="bond_style flatjoint nr 2000000000"),
+        ["nr (elements per joint) = 2000000000 is out of range", "<= 1073741817"],
+    ),
+    "nr overflows the per-atom state": (
+        _deck(style="bond_style flatjoint nr 300000000"),
+        [
+            "nr = 300000000 is too large for 4 bond slots per atom",
+            "2400000048 joint-state values per atom exceed",
+        ],
+    ),
     "no enforce2d": (_deck(planar=""), ["requires fix enforce2d in a 2d run"]),
-    "fix nve": (_deck(integrate="fix integrate all nve"),
-                ["requires fix nve/sphere disc", ("fix integrate (style nve) integrates "
-                 "positions only")]),
-    "nve/sphere without disc": (_deck(integrate="fix integrate all nve/sphere"),
-                                ["requires the disc keyword of fix nve/sphere",
-                                 "use fix integrate all nve/sphere disc"]),
-    "nve/bpm/sphere without disc": (_deck(integrate="fix integrate all nve/bpm/sphere"),
-                                    ["requires the disc keyword of fix nve/bpm/sphere"]),
+    "fix nve": (
+        _deck(integrate="fix integrate all nve"),
+        ["requires fix nve/sphere disc", ("fix integrate (style nve) integrates positions only")],
+    ),
+    "nve/sphere without disc": (
+        _deck(integrate="fix integrate all nve/sphere"),
+        ["requires the disc keyword of fix nve/sphere", "use fix integrate all nve/sphere disc"],
+    ),
+    "nve/bpm/sphere without disc": (
+        _deck(integrate="fix integrate all nve/bpm/sphere"),
+        ["requires the disc keyword of fix nve/bpm/sphere"],
+    ),
 }
 
 
@@ -740,16 +786,22 @@ def test_run_checks_wait_for_the_run() -> None:
     """``create_bonds many`` initializes LAMMPS (it needs a neighbor list) before the deck has
     defined fix enforce2d and the integrator: the enforce2d and integrator checks run when a run
     starts, so this order is accepted."""
-    deck = _deck().replace("create_bonds single/bond 1 1 2",
-                           "create_bonds many all all 1 0.0019 0.0021")
+    deck = _deck().replace(
+        "create_bonds single/bond 1 1 2", "create_bonds many all all 1 0.0019 0.0021"
+    )
     with open_lammps() as lmp:
         lmp.commands_string(deck)
         assert lmp.extract_global("nbonds") == 1
 
 
-@pytest.mark.parametrize("integrate", ["fix integrate all nve/bpm/sphere disc",
-                                       "fix integrate two nve/sphere disc",
-                                       "fix integrate two move linear 0 0 0 units box"])
+@pytest.mark.parametrize(
+    "integrate",
+    [
+        "fix integrate all nve/bpm/sphere disc",
+        "fix integrate two nve/sphere disc",
+        "fix integrate two move linear 0 0 0 units box",
+    ],
+)
 def test_disc_integrators_are_accepted(integrate: str) -> None:
     """nve/bpm/sphere disc is a disc integrator too; one jointed disc integrated and the other
     moved (or only moved) is fine."""
@@ -761,11 +813,14 @@ def test_disc_integrators_are_accepted(integrate: str) -> None:
 
 def _state_after_run0(integrate: str) -> dict[str, np.ndarray]:
     deck = _deck(integrate=integrate).replace(
-        "run 0", "set atom 1 vx 0.1 vy -0.2 omega 0 0 30\nset atom 2 vx -0.3 omega 0 0 -50\n"
-        "displace_atoms all move 0 0 0\nrun 0")
+        "run 0",
+        "set atom 1 vx 0.1 vy -0.2 omega 0 0 30\nset atom 2 vx -0.3 omega 0 0 -50\n"
+        "displace_atoms all move 0 0 0\nrun 0",
+    )
     with open_lammps() as lmp:
-        lmp.commands_string(deck.replace("create_atoms 1 single 0.002 0 0",
-                                         "create_atoms 1 single 0.0019 0.0001 0"))
+        lmp.commands_string(
+            deck.replace("create_atoms 1 single 0.002 0 0", "create_atoms 1 single 0.0019 0.0001 0")
+        )
         lmp.commands_string("set atom 2 x 0.00201 y 0.0002\nrun 0")
         return {k: per_atom(lmp, k) for k in ("x", "v", "omega", "f", "torque")}
 
@@ -791,8 +846,13 @@ def test_integrator_probe_leaves_the_state_untouched() -> None:
 def _strengths(seed: int, ten_sd: float, coh_sd: float) -> np.ndarray:
     """sigma_b, c_b of the 3 joints of a row of 4 discs, read after installation (run 0)."""
     with open_lammps() as lmp:
-        build(lmp, [(k * 2 * RADIUS, 0.0) for k in range(4)], [(1, 2), (2, 3), (3, 4)],
-              style=f"nr 2 seed {seed}", bond_coeff=coeff(ten_sd=ten_sd, coh_sd=coh_sd))
+        build(
+            lmp,
+            [(k * 2 * RADIUS, 0.0) for k in range(4)],
+            [(1, 2), (2, 3), (3, 4)],
+            style=f"nr 2 seed {seed}",
+            bond_coeff=coeff(ten_sd=ten_sd, coh_sd=coh_sd),
+        )
         lmp.commands_string("compute st all bond/local b9 b10\nrun 0")
         rows = lmp.numpy.extract_compute("st", STYLE_LOCAL, TYPE_ARRAY)
         return np.atleast_2d(np.asarray(rows, dtype=float)).copy()

@@ -76,12 +76,15 @@ def force(lmp: Any, atom_id: int) -> tuple[float, float]:
         ("xlo", (-0.0101 + 0.0009, 0.0), (1.0, 0.0)),
     ],
 )
-def test_held_wall_pushes_back_by_kn_times_overlap(lmp: Any, face: str, centre: tuple[float, float],
-                                                   push: tuple[float, float]) -> None:
+def test_held_wall_pushes_back_by_kn_times_overlap(
+    lmp: Any, face: str, centre: tuple[float, float], push: tuple[float, float]
+) -> None:
     """Face at +-10.1 mm, disc centre 0.9 mm inside it: overlap 0.1 mm, force 1e5 N into the
     specimen; a second disc 1.1 mm from the face does not touch it. Stress = force / length
     with length 0.02 m: 5e6 Pa."""
-    far = tuple(c + 0.0002 * u for c, u in zip(centre, push, strict=True))  # 0.2 mm farther in: 1.1 mm
+    far = tuple(
+        c + 0.0002 * u for c, u in zip(centre, push, strict=True)
+    )  # 0.2 mm farther in: 1.1 mm
     discs(lmp, centre, far)
     pos = 0.0101 if face[1] == "h" else -0.0101
     lmp.commands_string(f"fix w all flatjoint/wall {face} {pos!r} {KN!r} length 0.02\nrun 0")
@@ -113,8 +116,9 @@ def test_move_ramps_the_speed_then_keeps_it(lmp: Any) -> None:
     assert d == pytest.approx(-4.25e-6, rel=1e-12)
     assert v == -0.5
     # a lower wall moving "outward" goes towards -y
-    lmp.commands_string(f"fix b all flatjoint/wall ylo -0.02 {KN!r}\n"
-                        "fix_modify b move 1.0 0\nrun 3")
+    lmp.commands_string(
+        f"fix b all flatjoint/wall ylo -0.02 {KN!r}\nfix_modify b move 1.0 0\nrun 3"
+    )
     assert wall(lmp, "b")[3] == pytest.approx(-0.02 - 3 * DT, rel=1e-12)
     assert wall(lmp, "b")[4] == pytest.approx(3 * DT, rel=1e-12)
 
@@ -125,8 +129,7 @@ def test_servo_halves_the_stress_error_every_step(lmp: Any) -> None:
     steps out by 0.5 (delta - delta*): the error halves every step, delta_k - delta* =
     6e-5 / 2^k, while |v| stays under vlimit = 100 m/s (first step: 30 m/s)."""
     discs(lmp, (0.0, 0.0))
-    lmp.commands_string(f"fix w all flatjoint/wall yhi 0.0009 {KN!r} length 0.02 "
-                        f"servo 2.0e6 100.0")
+    lmp.commands_string(f"fix w all flatjoint/wall yhi 0.0009 {KN!r} length 0.02 servo 2.0e6 100.0")
     for k in range(1, 6):
         lmp.command("run 1")
         _, _, _, p, _, v = wall(lmp, "w")
@@ -144,8 +147,9 @@ def test_stress_sum_takes_one_term_per_step(lmp: Any) -> None:
     5e10 (5 * 4e-5 + 6e-5 * 1.9375) = 1.58125e7 Pa; two runs add up, the window mean is the
     difference quotient."""
     discs(lmp, (0.0, 0.0))
-    lmp.commands_string(f"fix w all flatjoint/wall yhi 0.0009 {KN!r} length 0.02 "
-                        f"servo 2.0e6 100.0\nrun 0")
+    lmp.commands_string(
+        f"fix w all flatjoint/wall yhi 0.0009 {KN!r} length 0.02 servo 2.0e6 100.0\nrun 0"
+    )
     read = lambda: [lmp.extract_fix("w", STYLE_GLOBAL, TYPE_VECTOR, k) for k in (6, 7)]  # noqa: E731
     assert read() == [0.0, 0.0]
     lmp.command("run 2")
@@ -210,8 +214,7 @@ def test_bad_arguments_are_rejected(lmp: Any, args: str, message: str) -> None:
 
 def test_length_fix_must_be_a_wall(lmp: Any) -> None:
     discs(lmp, (0.0, 0.0))
-    lmp.commands_string(f"fix nve all nve\nfix w all flatjoint/wall yhi 0.01 {KN!r} "
-                        "length nve nve")
+    lmp.commands_string(f"fix nve all nve\nfix w all flatjoint/wall yhi 0.01 {KN!r} length nve nve")
     with pytest.raises(Exception, match="not a flatjoint/wall fix"):
         lmp.command("run 0")
 

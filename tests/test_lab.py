@@ -71,8 +71,11 @@ def lattice_specimen(out: Path, nx: int = 10, d: float = 0.002, seed: int = 7) -
     height = 2.0 * width
     ny = int((height - d) / (math.sqrt(3) / 2 * d)) + 1
     dy = (height - d) / (ny - 1)
-    rows = [((i + 0.5 + 0.5 * (j % 2)) * d, 0.5 * d + j * dy, i, j)
-            for j in range(ny) for i in range(nx - (j % 2))]
+    rows = [
+        ((i + 0.5 + 0.5 * (j % 2)) * d, 0.5 * d + j * dy, i, j)
+        for j in range(ny)
+        for i in range(nx - (j % 2))
+    ]
     a = np.array(rows)
     x = a[:, :2] + rng.uniform(-0.04, 0.04, (len(a), 2)) * d
     r = rng.uniform(0.40, 0.50, len(a)) * d
@@ -118,8 +121,9 @@ def packed(tmp_path_factory: pytest.TempPathFactory) -> Specimen:
     """A grain-scaled specimen of ~225 discs (20 x 40 mm, R = 10), unrelaxed."""
     from fjcal.specimen import pack
 
-    return pack(Packing(width=0.02, height=0.04, resolution=10), tmp_path_factory.mktemp("pack"),
-                seed=3)
+    return pack(
+        Packing(width=0.02, height=0.04, resolution=10), tmp_path_factory.mktemp("pack"), seed=3
+    )
 
 
 @pytest.fixture(scope="module")
@@ -144,8 +148,9 @@ PARAMS = {"ucs": {}, "tension": {}, "triaxial": {"sigma3": 2.0e6}}
 @pytest.mark.parametrize("test", ["ucs", "tension", "triaxial"])
 def test_deck_renders_with_every_variable(lattice: Specimen, tmp_path: Path, test: str) -> None:
     out = tmp_path / "run"
-    deck = render_deck(test, lattice, MICRO, FAST, out, plugin="/opt/fj/flatjointplugin.so",
-                       **PARAMS[test])
+    deck = render_deck(
+        test, lattice, MICRO, FAST, out, plugin="/opt/fj/flatjointplugin.so", **PARAMS[test]
+    )
     assert not out.exists(), "render_deck must not write anything"
     assert "{{" not in deck and "{%" not in deck
     assert "read_data       ${data_file}" in deck
@@ -170,24 +175,32 @@ def test_deck_renders_with_every_variable(lattice: Specimen, tmp_path: Path, tes
     assert _deck_number(deck, "dt") == pytest.approx(FAST.timestep_factor * ts.t_crit, rel=1e-15)
     rate = FAST.step_strain / ts.t_crit
     assert _deck_number(deck, "rate") == pytest.approx(rate, rel=1e-15)
-    assert _deck_number(deck, "vload") == pytest.approx(0.5 * rate * lattice.walls.height,
-                                                        rel=1e-15)
-    assert _deck_number(deck, "vlimit") == pytest.approx(20 * 0.5 * rate * lattice.walls.height,
-                                                         rel=1e-15)
+    assert _deck_number(deck, "vload") == pytest.approx(
+        0.5 * rate * lattice.walls.height, rel=1e-15
+    )
+    assert _deck_number(deck, "vlimit") == pytest.approx(
+        20 * 0.5 * rate * lattice.walls.height, rel=1e-15
+    )
     assert _deck_number(deck, "wall_kn") == pytest.approx(2 * 1.15 * MICRO.emod, rel=1e-15)
     wall_kn = "${wall_kn}"
     if test == "ucs":
         w0 = lattice.walls.width
-        assert (f"fix             top all flatjoint/wall yhi {lattice.walls.yhi!r} {wall_kn} "
-                "length ${W0}") in deck
+        assert (
+            f"fix             top all flatjoint/wall yhi {lattice.walls.yhi!r} {wall_kn} "
+            "length ${W0}"
+        ) in deck
         assert "fix_modify      top servo ${seat} ${vlimit}" in deck
         assert "fix_modify      bottom move -${vload} ${ramp_steps}" in deck
         assert _deck_number(deck, "W0") == pytest.approx(w0, rel=1e-15)
     if test == "triaxial":
-        assert (f"fix             left all flatjoint/wall xlo {lattice.walls.xlo!r} {wall_kn} "
-                "length top bottom") in deck
-        assert (f"fix             top all flatjoint/wall yhi {lattice.walls.yhi!r} {wall_kn} "
-                "length right left") in deck
+        assert (
+            f"fix             left all flatjoint/wall xlo {lattice.walls.xlo!r} {wall_kn} "
+            "length top bottom"
+        ) in deck
+        assert (
+            f"fix             top all flatjoint/wall yhi {lattice.walls.yhi!r} {wall_kn} "
+            "length right left"
+        ) in deck
         assert "fix_modify      left servo ${sigma3} ${vlimit}" in deck
         assert "fix_modify      top move -${vload} ${ramp_steps}" in deck
         assert _deck_number(deck, "sigma3") == 2.0e6
@@ -227,8 +240,9 @@ def test_timing_parameter_prints_the_timer_breakdown(lattice: Specimen, tmp_path
 
 def test_gauge_and_grips_geometry(lattice: Specimen, tmp_path: Path) -> None:
     w, h = lattice.walls.width, lattice.walls.height
-    ctx = deck_context("tension", lattice, MICRO, FAST, tmp_path, grip_fraction=0.1,
-                       region_fraction=0.8)
+    ctx = deck_context(
+        "tension", lattice, MICRO, FAST, tmp_path, grip_fraction=0.1, region_fraction=0.8
+    )
     assert float(ctx["grip_thickness"]) == pytest.approx(0.1 * h)
     assert float(ctx["gauge"]["height"]) == pytest.approx(0.8 * (h - 0.2 * h))
     assert float(ctx["gauge"]["width"]) == pytest.approx(0.8 * w)
@@ -251,9 +265,15 @@ def _linear_ucs_series(n: int = 201, e_mod: float = 8e9, nu: float = 0.25, peak:
     el = -nu * ea
     ct = np.floor(np.linspace(0, 40, n))
     cs = np.floor(np.linspace(0, 8, n))
-    return {"axial_stress": sa, "axial_strain": ea, "axial_strain_region": ea,
-            "lateral_strain": el, "volumetric_strain": ea + el,
-            "cracks_tensile": ct, "cracks_shear": cs}
+    return {
+        "axial_stress": sa,
+        "axial_strain": ea,
+        "axial_strain_region": ea,
+        "lateral_strain": el,
+        "volumetric_strain": ea + el,
+        "cracks_tensile": ct,
+        "cracks_shear": cs,
+    }
 
 
 def test_measure_ucs_on_a_linear_curve() -> None:
@@ -283,42 +303,67 @@ def test_measure_ucs_crack_initiation_from_the_lateral_strain_response() -> None
     slope = np.where(np.arange(n - 1) < k_ci, 0.25, np.where(np.arange(n - 1) < k_cd, 0.75, 1.75))
     el = np.concatenate([[0.0], -np.cumsum(slope * np.diff(ea))])
     el[k_blip] += 0.01 * (ea[1] - ea[0])
-    s = {"axial_stress": sa, "axial_strain": ea, "axial_strain_region": ea, "lateral_strain": el,
-         "volumetric_strain": ea + el, "cracks_tensile": np.zeros(n), "cracks_shear": np.zeros(n)}
+    s = {
+        "axial_stress": sa,
+        "axial_strain": ea,
+        "axial_strain_region": ea,
+        "lateral_strain": el,
+        "volumetric_strain": ea + el,
+        "cracks_tensile": np.zeros(n),
+        "cracks_shear": np.zeros(n),
+    }
     v = measure_ucs(s)
     assert sa[k_cd - 1] < v["sigma_cd"] < sa[k_cd]
     assert v["sigma_ci"] == pytest.approx(sa[k_ci], rel=1e-12)
     assert v["sigma_ci_ratio"] == pytest.approx(sa[k_blip], rel=1e-12)
-    assert math.isnan(measure_ucs({**s, "lateral_strain": -0.25 * ea,
-                                   "volumetric_strain": 0.75 * ea})["sigma_ci"])  # no sigma_cd
+    assert math.isnan(
+        measure_ucs({**s, "lateral_strain": -0.25 * ea, "volumetric_strain": 0.75 * ea})["sigma_ci"]
+    )  # no sigma_cd
 
 
 def test_measure_tension_and_stage() -> None:
     st = np.array([0.0, 1e6, 2e6, 3e6, 2.5e6, 1e6])
-    s = {"axial_stress": st, "axial_strain": np.arange(6) * 1e-4,
-         "cracks_tensile": np.array([0, 0, 1, 5, 9, 20.0]), "cracks_shear": np.zeros(6)}
+    s = {
+        "axial_stress": st,
+        "axial_strain": np.arange(6) * 1e-4,
+        "cracks_tensile": np.array([0, 0, 1, 5, 9, 20.0]),
+        "cracks_shear": np.zeros(6),
+    }
     v = measure_tension(s)
     assert v["sigma_t"] == 3e6 and v["peak_strain"] == pytest.approx(3e-4)
     assert v["cracks_tensile"] == 5 and v["cracks_tensile_end"] == 20
     with pytest.raises(ValueError, match="no tension"):
         measure_tension({**s, "axial_stress": -st})
     q = np.array([0.0, 10e6, 30e6, 25e6])
-    stage = measure_triaxial_stage({
-        "deviator_stress": q, "axial_stress": q + 2e6, "lateral_stress": np.full(4, 2.01e6),
-        "axial_strain": np.arange(4) * 1e-3,
-        "servo_deviation": np.array([0.001, 0.004, 0.002, 0.03]),
-        "cracks_tensile": np.array([0, 3, 7, 9.0]), "cracks_shear": np.array([0, 0, 2, 5.0])})
+    stage = measure_triaxial_stage(
+        {
+            "deviator_stress": q,
+            "axial_stress": q + 2e6,
+            "lateral_stress": np.full(4, 2.01e6),
+            "axial_strain": np.arange(4) * 1e-3,
+            "servo_deviation": np.array([0.001, 0.004, 0.002, 0.03]),
+            "cracks_tensile": np.array([0, 3, 7, 9.0]),
+            "cracks_shear": np.array([0, 0, 2, 5.0]),
+        }
+    )
     assert stage["sigma1"] == 32e6 and stage["deviator"] == 30e6
     assert stage["servo_max_deviation"] == 0.004 and stage["servo_max_deviation_end"] == 0.03
     assert stage["servo_mean_deviation"] == pytest.approx((0.001 + 0.004 + 0.002) / 3)
     assert stage["servo_within_tolerance"] == 1.0  # all of 0.001, 0.004, 0.002 <= 1 %
     assert math.isnan(stage["servo_max_deviation_mean"])  # no interval-mean column
-    stage = measure_triaxial_stage({
-        "deviator_stress": q, "axial_stress": q + 2e6, "lateral_stress": np.full(4, 2.01e6),
-        "axial_strain": np.arange(4) * 1e-3,
-        "servo_deviation": np.array([0.001, 0.04, 0.002, 0.03]),
-        "servo_deviation_mean": np.array([0.5, 0.008, 0.003, 0.2]),
-        "cracks_tensile": np.zeros(4), "cracks_shear": np.zeros(4)}, tolerance=0.01)
+    stage = measure_triaxial_stage(
+        {
+            "deviator_stress": q,
+            "axial_stress": q + 2e6,
+            "lateral_stress": np.full(4, 2.01e6),
+            "axial_strain": np.arange(4) * 1e-3,
+            "servo_deviation": np.array([0.001, 0.04, 0.002, 0.03]),
+            "servo_deviation_mean": np.array([0.5, 0.008, 0.003, 0.2]),
+            "cracks_tensile": np.zeros(4),
+            "cracks_shear": np.zeros(4),
+        },
+        tolerance=0.01,
+    )
     assert stage["servo_within_tolerance"] == pytest.approx(2 / 3)
     assert stage["servo_max_deviation_mean"] == 0.008  # sample 0 (no interval) and post-peak out
 
@@ -348,37 +393,97 @@ def test_triaxial_sigma3_spacing() -> None:
 
 
 def test_result_dict_is_json_with_schema_keys(tmp_path: Path) -> None:
-    r = UCSResult(success=False, reason="no peak: test", seed=4, micro=MICRO, loading=FAST,
-                  run_dir=tmp_path, wall_time=1.5)
+    r = UCSResult(
+        success=False,
+        reason="no peak: test",
+        seed=4,
+        micro=MICRO,
+        loading=FAST,
+        run_dir=tmp_path,
+        wall_time=1.5,
+    )
     d = r.to_dict()
     text = json.dumps(d)  # NaN must have become null
     assert "NaN" not in text
-    for key in ("E", "nu", "sigma_c", "sigma_ci", "sigma_cd", "cracks_tensile", "cracks_shear",
-                "micro", "loading", "seed", "success", "reason"):
+    for key in (
+        "E",
+        "nu",
+        "sigma_c",
+        "sigma_ci",
+        "sigma_cd",
+        "cracks_tensile",
+        "cracks_shear",
+        "micro",
+        "loading",
+        "seed",
+        "success",
+        "reason",
+    ):
         assert key in d
     assert d["E"] is None and d["micro"]["emod"] == MICRO.emod and d["loading"] == FAST.to_dict()
-    t = TriaxialResult(success=True, reason="", seed=1, micro=MICRO, loading=FAST, run_dir=None,
-                       wall_time=0.0, sigma3=(0.0, 1e6), sigma1=(2e7, 2.6e7), phi=50.0,
-                       stages=(TriaxialStageResult(success=True, reason="", seed=1, micro=MICRO,
-                                                   loading=FAST, run_dir=None, wall_time=0.0,
-                                                   sigma3=1e6),))
+    t = TriaxialResult(
+        success=True,
+        reason="",
+        seed=1,
+        micro=MICRO,
+        loading=FAST,
+        run_dir=None,
+        wall_time=0.0,
+        sigma3=(0.0, 1e6),
+        sigma1=(2e7, 2.6e7),
+        phi=50.0,
+        stages=(
+            TriaxialStageResult(
+                success=True,
+                reason="",
+                seed=1,
+                micro=MICRO,
+                loading=FAST,
+                run_dir=None,
+                wall_time=0.0,
+                sigma3=1e6,
+            ),
+        ),
+    )
     td = json.loads(json.dumps(t.to_dict()))
     assert td["phi"] == 50.0 and td["sigma1"] == [2e7, 2.6e7] and "micro" not in td["stages"][0]
-    assert TensionResult(success=True, reason="", seed=1, micro=MICRO, loading=FAST,
-                         run_dir=None, wall_time=0.0, sigma_t=3e6).to_dict()["sigma_t"] == 3e6
+    assert (
+        TensionResult(
+            success=True,
+            reason="",
+            seed=1,
+            micro=MICRO,
+            loading=FAST,
+            run_dir=None,
+            wall_time=0.0,
+            sigma_t=3e6,
+        ).to_dict()["sigma_t"]
+        == 3e6
+    )
 
 
 def test_results_expose_their_finite_macro_properties() -> None:
-    common = {"success": True, "reason": "", "seed": 1, "micro": MICRO, "loading": FAST, "run_dir": None,
-                  "wall_time": 0.0}
+    common = {
+        "success": True,
+        "reason": "",
+        "seed": 1,
+        "micro": MICRO,
+        "loading": FAST,
+        "run_dir": None,
+        "wall_time": 0.0,
+    }
     u = UCSResult(E=5e9, nu=0.2, sigma_c=2e7, cracks_tensile=7, cracks_shear=2, **common)
     # nu is reported beside E and sigma_c, not required: an impossible nu is dropped (issue 9)
     assert UCSResult.MACRO == ("E", "sigma_c") and UCSResult.MACRO_EXTRA[0] == "nu"
-    assert u.macro() == {"E": 5e9, "nu": 0.2, "sigma_c": 2e7, "ucs.cracks_tensile": 7.0,
-                         "ucs.cracks_shear": 2.0}  # NaN sigma_ci, sigma_cd, ... left out
+    assert u.macro() == {
+        "E": 5e9,
+        "nu": 0.2,
+        "sigma_c": 2e7,
+        "ucs.cracks_tensile": 7.0,
+        "ucs.cracks_shear": 2.0,
+    }  # NaN sigma_ci, sigma_cd, ... left out
     t = TensionResult(sigma_t=3e6, **common)
-    assert t.macro() == {"sigma_t": 3e6, "tension.cracks_tensile": 0.0,
-                         "tension.cracks_shear": 0.0}
+    assert t.macro() == {"sigma_t": 3e6, "tension.cracks_tensile": 0.0, "tension.cracks_shear": 0.0}
     tri = TriaxialResult(phi=50.0, m_i=12.0, **common)
     assert TriaxialResult.MACRO == ("phi",) and tri.macro() == {"phi": 50.0, "m_i": 12.0}
     assert TriaxialStageResult(sigma3=1e6, **common).macro() == {}
@@ -398,16 +503,29 @@ def test_plots_from_series(tmp_path: Path) -> None:
     from fjcal import plots
 
     s = _linear_ucs_series()
-    s["abs_delta_eps_ratio"] = measure.strain_ratio_change(s["axial_strain_region"],
-                                                            s["lateral_strain"])
-    files = [plots.plot_stress_strain(s, tmp_path / "ss.png"),
-             plots.plot_damage(s, tmp_path / "dmg.png")]
+    s["abs_delta_eps_ratio"] = measure.strain_ratio_change(
+        s["axial_strain_region"], s["lateral_strain"]
+    )
+    files = [
+        plots.plot_stress_strain(s, tmp_path / "ss.png"),
+        plots.plot_damage(s, tmp_path / "dmg.png"),
+    ]
     sci, m_i = 30e6, 12.0
     s3 = np.array([0.0, 2.5e6, 5e6])
     s1 = s3 + sci * np.sqrt(m_i * s3 / sci + 1.0)
     fit = fit_triaxial(s3, s1, 5e6)
-    tri = TriaxialResult(success=True, reason="", seed=1, micro=MICRO, loading=FAST, run_dir=None,
-                         wall_time=0.0, sigma3=tuple(s3), sigma1=tuple(s1), **fit)
+    tri = TriaxialResult(
+        success=True,
+        reason="",
+        seed=1,
+        micro=MICRO,
+        loading=FAST,
+        run_dir=None,
+        wall_time=0.0,
+        sigma3=tuple(s3),
+        sigma1=tuple(s1),
+        **fit,
+    )
     files.append(plots.plot_triaxial(tri, tmp_path / "tri.png"))
     for f in files:
         assert f.is_file() and f.stat().st_size > 5000
@@ -442,7 +560,9 @@ def test_ucs_runs_and_measures(ucs_base: UCSResult) -> None:
     np.testing.assert_allclose(
         series["volumetric_strain"],
         measure.volumetric_strain_2d(series["axial_strain_region"], series["lateral_strain"]),
-        rtol=1e-9, atol=1e-15)
+        rtol=1e-9,
+        atol=1e-15,
+    )
     # |delta eps_ratio| computed in the deck = fjcal.measure on the same columns
     d = measure.strain_ratio_change(series["axial_strain_region"], series["lateral_strain"])
     col = series["abs_delta_eps_ratio"]
@@ -455,8 +575,9 @@ def test_ucs_runs_and_measures(ucs_base: UCSResult) -> None:
     ref = read_dump(run / "gauge_reference.dump")[-1]
     cur = read_dump(run / "final.dump")[-1]
     pick = np.searchsorted(cur["id"], ref["id"])
-    grad = measure.displacement_gradient(np.column_stack([ref["x"], ref["y"]]),
-                                         np.column_stack([cur["x"][pick], cur["y"][pick]]))
+    grad = measure.displacement_gradient(
+        np.column_stack([ref["x"], ref["y"]]), np.column_stack([cur["x"][pick], cur["y"][pick]])
+    )
     assert -grad[0, 0] == pytest.approx(series["lateral_strain"][-1], rel=1e-6)
     assert -grad[1, 1] == pytest.approx(series["axial_strain_region"][-1], rel=1e-6)
     axial, lateral = measure.axial_lateral_strain(grad)  # the same, compression positive
@@ -480,8 +601,7 @@ def test_platens_follow_the_ramped_loading_speed(ucs_base: UCSResult) -> None:
     u = vload * dt * np.where(k < ramp, k * (k + 1) / (2 * ramp), k - (ramp - 1) / 2)
     # (rounding of the platen positions ~1e-17 m: 1e-13 in strain; one step of lag would be
     # a strain error of step_strain * timestep_factor = 5e-7)
-    np.testing.assert_allclose(series["axial_strain"], 2 * u / status["h0"], rtol=1e-9,
-                               atol=1e-13)
+    np.testing.assert_allclose(series["axial_strain"], 2 * u / status["h0"], rtol=1e-9, atol=1e-13)
 
 
 @pytest.mark.lammps
@@ -499,8 +619,9 @@ def test_fast_start_until_the_first_cracks(packed: Specimen, tmp_path: Path) -> 
     for test, extra in (("ucs", {}), ("tension", {}), ("triaxial", {"sigma3": 2.0e6})):
         loading = fast if test != "triaxial" else FAST
         assert "fast_factor" not in render_deck(test, packed, MICRO, loading, tmp_path, **extra)
-    vload, dt, ramp, n_sample = (_deck_number(deck, n) for n in (
-        "vload", "dt", "ramp_steps", "n_sample"))
+    vload, dt, ramp, n_sample = (
+        _deck_number(deck, n) for n in ("vload", "dt", "ramp_steps", "n_sample")
+    )
     status = read_status(r.run_dir / "status.yaml")
     s = read_timeseries(r.run_dir / "timeseries.csv")
     step, speed = s["step"], s["speed_factor"]
@@ -513,10 +634,9 @@ def test_fast_start_until_the_first_cracks(packed: Specimen, tmp_path: Path) -> 
     assert np.all((cracks[:i_f] < need) | (step[:i_f] - k0 < ramp))
     assert np.all(speed[: i_f + 2] == 4.0)
     # after the switch, the speed of the chunk ending at sample i: 4 - 3 (step - kf) / ramp
-    later = step[i_f + 1:]
-    want = np.where(later - n_sample - kf < ramp, 4.0 - 3.0 * (later - n_sample - kf) / ramp,
-                    1.0)
-    np.testing.assert_allclose(speed[i_f + 1:], want, rtol=0, atol=1e-12)
+    later = step[i_f + 1 :]
+    want = np.where(later - n_sample - kf < ramp, 4.0 - 3.0 * (later - n_sample - kf) / ramp, 1.0)
+    np.testing.assert_allclose(speed[i_f + 1 :], want, rtol=0, atol=1e-12)
     assert np.count_nonzero(speed == 1.0) > 10 and np.count_nonzero((speed > 1) & (speed < 4)) > 3
     # platen displacement: the ramp at 4 vload, then the speed of each chunk
     k = step - k0
@@ -528,8 +648,9 @@ def test_fast_start_until_the_first_cracks(packed: Specimen, tmp_path: Path) -> 
 
 @pytest.mark.lammps
 @pytest.mark.requires_plugin
-def test_elastic_constants_follow_emod_and_kratio(packed: Specimen, ucs_base: UCSResult,
-                                                  tmp_path: Path) -> None:
+def test_elastic_constants_follow_emod_and_kratio(
+    packed: Specimen, ucs_base: UCSResult, tmp_path: Path
+) -> None:
     base = MICRO.replace(kratio=1.5)
     stiff = run_ucs(packed, base.replace(emod=2 * base.emod), FAST, tmp_path / "stiff")
     soft_shear = run_ucs(packed, base.replace(kratio=4.0), FAST, tmp_path / "kratio")
@@ -580,7 +701,9 @@ def test_servo_holds_confining_stress(packed: Specimen, tmp_path: Path) -> None:
     np.testing.assert_allclose(
         s["servo_deviation"],
         np.maximum(np.abs(s["left_stress"] - sigma3), np.abs(s["right_stress"] - sigma3)) / sigma3,
-        rtol=1e-6, atol=1e-9)
+        rtol=1e-6,
+        atol=1e-9,
+    )
     # the wall stresses averaged between samples hold it as well
     assert np.all(s["servo_deviation_mean"][1:] <= loading.servo_tolerance)
     assert np.all(s["servo_deviation_mean"][1:] > 0.0)
@@ -634,9 +757,15 @@ def test_rendered_deck_runs_standalone(packed: Specimen, tmp_path: Path) -> None
     (run / "ucs.lmp").write_text(deck)
     env = dict(os.environ)
     env["LD_LIBRARY_PATH"] = f"{Path(sys.prefix) / 'lib'}:{env.get('LD_LIBRARY_PATH', '')}"
-    proc = subprocess.run([lmp, "-in", "ucs.lmp", "-var", "run_dir", str(run), "-log", "none",
-                           "-screen", "none"], cwd=run, env=env, capture_output=True, text=True,
-                          timeout=300, check=False)
+    proc = subprocess.run(
+        [lmp, "-in", "ucs.lmp", "-var", "run_dir", str(run), "-log", "none", "-screen", "none"],
+        cwd=run,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     status = read_status(run / "status.yaml")
     assert status["status"] == "no_peak" and status["test"] == "ucs"
@@ -651,10 +780,21 @@ def test_triaxial_series_and_plots(packed: Specimen, ucs_base: UCSResult, tmp_pa
     from fjcal import plots
     from fjcal.parallel import SerialExecutor
 
-    loading = Loading(step_strain=1e-6, sample_every=50, triaxial_stages=3,
-                      sigma3_max_ratio=0.2, triaxial_post_peak_drop=0.2)
-    r = run_triaxial(packed, MICRO.replace(kratio=1.5), loading, tmp_path / "tri",
-                     ucs=ucs_base, executor=SerialExecutor())
+    loading = Loading(
+        step_strain=1e-6,
+        sample_every=50,
+        triaxial_stages=3,
+        sigma3_max_ratio=0.2,
+        triaxial_post_peak_drop=0.2,
+    )
+    r = run_triaxial(
+        packed,
+        MICRO.replace(kratio=1.5),
+        loading,
+        tmp_path / "tri",
+        ucs=ucs_base,
+        executor=SerialExecutor(),
+    )
     assert r.success, r.reason
     assert r.sigma3 == pytest.approx((0.0, 0.1 * ucs_base.sigma_c, 0.2 * ucs_base.sigma_c))
     assert r.sigma1[0] < r.sigma1[1] < r.sigma1[2]
@@ -670,8 +810,9 @@ def test_triaxial_series_and_plots(packed: Specimen, ucs_base: UCSResult, tmp_pa
 
 @pytest.mark.lammps
 @pytest.mark.requires_plugin
-def test_macro_properties_do_not_depend_on_the_width(packed: Specimen, ucs_base: UCSResult,
-                                                     tmp_path: Path) -> None:
+def test_macro_properties_do_not_depend_on_the_width(
+    packed: Specimen, ucs_base: UCSResult, tmp_path: Path
+) -> None:
     """At a fixed resolution R = W / D_avg the model has no length scale of its own (stiffness
     and strength per unit area, rate as strain per step): the specimen of twice the width, from
     the same seed, is the same specimen scaled by 2 (exact in binary floating point), so E, nu

@@ -269,12 +269,36 @@ def test_crack_initiation_lsr_bilinear() -> None:
 
 ORACLES = [
     # sigma_ci, m_i, sigma3, sigma1 (table, 2 dp), phi' , c' (Hoek 2002), phi, c (LSQ MC)
-    (200.0, 28.9, [0, 10, 20, 30, 40, 50], [200.00, 322.73, 414.46, 491.95, 560.77, 623.59],
-     53.25, 34.67, 51.74, 39.50),
-    (50.0, 17.0, [0, 2.5, 5, 7.5, 10, 12.5], [50.00, 70.51, 87.16, 101.71, 114.88, 127.06],
-     48.41, 9.11, 45.89, 10.90),
-    (100.0, 9.0, [0, 5, 10, 15, 20, 25], [100.00, 125.42, 147.84, 168.30, 187.33, 205.28],
-     41.78, 20.69, 37.91, 25.26),
+    (
+        200.0,
+        28.9,
+        [0, 10, 20, 30, 40, 50],
+        [200.00, 322.73, 414.46, 491.95, 560.77, 623.59],
+        53.25,
+        34.67,
+        51.74,
+        39.50,
+    ),
+    (
+        50.0,
+        17.0,
+        [0, 2.5, 5, 7.5, 10, 12.5],
+        [50.00, 70.51, 87.16, 101.71, 114.88, 127.06],
+        48.41,
+        9.11,
+        45.89,
+        10.90,
+    ),
+    (
+        100.0,
+        9.0,
+        [0, 5, 10, 15, 20, 25],
+        [100.00, 125.42, 147.84, 168.30, 187.33, 205.28],
+        41.78,
+        20.69,
+        37.91,
+        25.26,
+    ),
 ]
 
 
@@ -361,9 +385,11 @@ def test_hoek_brown_least_squares_when_the_regression_intercept_is_not_positive(
     assert intercept < 0.0 < slope
     fit = m.hoek_brown_fit(s3, s1)
     assert fit.method == "least_squares" and fit.sigma_ci > 0.0 and fit.m_i > 0.0
+
     # it is the least-squares envelope: no nearby (sigma_ci, m_i) has smaller sigma1 residuals
     def sse(ci: float, mi: float) -> float:
         return float(np.sum((m.hoek_brown_sigma1(s3, ci, mi) - s1) ** 2))
+
     best = sse(fit.sigma_ci, fit.m_i)
     for dc, dm in itertools.product((0.99, 1.0, 1.01), repeat=2):
         assert sse(fit.sigma_ci * dc, fit.m_i * dm) >= best * (1.0 - 1e-9)

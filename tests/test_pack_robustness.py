@@ -46,16 +46,22 @@ def test_estimate_packing_worked_example() -> None:
     assert n_c == round(N_QUICK_R10 * 0.54 / 0.92)
 
 
-@pytest.mark.parametrize(("resolution", "d_ratio", "cloud_porosity"), [
-    (10, 2.0, 0.08), (20, 2.0, 0.08), (15, 1.0, 0.2), (12, 4.0, 0.05),
-])
-def test_estimate_packing_matches_the_cloud(resolution: int, d_ratio: float,
-                                            cloud_porosity: float) -> None:
+@pytest.mark.parametrize(
+    ("resolution", "d_ratio", "cloud_porosity"),
+    [
+        (10, 2.0, 0.08),
+        (20, 2.0, 0.08),
+        (15, 1.0, 0.2),
+        (12, 4.0, 0.05),
+    ],
+)
+def test_estimate_packing_matches_the_cloud(
+    resolution: int, d_ratio: float, cloud_porosity: float
+) -> None:
     from fjcal.specimen import estimate_packing
     from fjcal.specimen.packing import _make_cloud
 
-    packing = replace(SMALL, resolution=resolution, d_ratio=d_ratio,
-                      cloud_porosity=cloud_porosity)
+    packing = replace(SMALL, resolution=resolution, d_ratio=d_ratio, cloud_porosity=cloud_porosity)
     counts = [len(_make_cloud(packing, np.random.default_rng(s))[1]) for s in range(20)]
     # sampling scatter of the count: relative sd of D^2 over sqrt(n), a few per cent
     assert np.mean(counts) == pytest.approx(estimate_packing(packing).n_particles, rel=0.02)
@@ -106,8 +112,9 @@ def test_estimate_memory_grows_with_the_count() -> None:
     assert per_disc > 0.0
 
 
-def test_cli_pack_refuses_a_large_packing(tmp_path: Path, caplog: pytest.LogCaptureFixture,
-                                          monkeypatch: pytest.MonkeyPatch) -> None:
+def test_cli_pack_refuses_a_large_packing(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from fjcal import specimen
     from fjcal.cli import build_parser, main
 
@@ -188,8 +195,7 @@ def test_next_log_scale_regrows_a_pack_that_came_apart() -> None:
     from fjcal.specimen.driver import _Mechanics
     from fjcal.specimen.packing import _MAX_LOG_STEP, _REGROWTH_FACTOR, _next_log_scale
 
-    empty = _Mechanics(0.0, 0.0, math.inf, 0.0, 0.0, 0, 0, np.zeros((0, 2), np.int64),
-                       (0.0,) * 4)
+    empty = _Mechanics(0.0, 0.0, math.inf, 0.0, 0.0, 0, 0, np.zeros((0, 2), np.int64), (0.0,) * 4)
     growth = 1e-4
     c, how = _next_log_scale([(-0.06, 0.0)], empty, 1e5, 1.0, growth)
     assert how == "growth" and c == pytest.approx(-0.06 + growth, rel=1e-12)
@@ -212,8 +218,9 @@ def _wall_stress(data_file: Path, packing: Packing) -> float:
     x, r = data["x"], data["r"]
     kw = 2.0 * packing.pack_modulus  # wall kn = 2 E_pack t, t = 1 m
     w, h = packing.width, packing.height
-    push = [np.clip(r - d, 0.0, None).sum() * kw
-            for d in (x[:, 0], w - x[:, 0], x[:, 1], h - x[:, 1])]
+    push = [
+        np.clip(r - d, 0.0, None).sum() * kw for d in (x[:, 0], w - x[:, 0], x[:, 1], h - x[:, 1])
+    ]
     return 0.5 * (0.5 * (push[0] + push[1]) / h + 0.5 * (push[2] + push[3]) / w)
 
 
@@ -241,8 +248,9 @@ def test_pack_refuses_a_loose_cloud_at_once(tmp_path: Path, templates: None) -> 
         pack(replace(SMALL, cloud_porosity=0.49), tmp_path / "loose", seed=1)
     text = str(info.value)
     assert info.value.key == "packing.cloud_porosity" and "\n" not in text
-    assert text.startswith("packing.cloud_porosity = 0.49: the calmed cloud is loose (its "
-                           "grains cover 5")
+    assert text.startswith(
+        "packing.cloud_porosity = 0.49: the calmed cloud is loose (its grains cover 5"
+    )
     assert "must be well below the porosity of a jammed pack (dimensionless;" in text
 
 

@@ -105,9 +105,21 @@ def test_mpi_ranks_wait_without_spinning(tmp_path):
     script = tmp_path / "wait.py"
     script.write_text(_WAIT_SCRIPT)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    run = subprocess.run([str(Path(sys.prefix) / "bin" / "mpiexec"), "-n", "2", sys.executable,
-                          str(script), str(tmp_path)], capture_output=True, text=True,
-                         timeout=120, env=env, check=False)
+    run = subprocess.run(
+        [
+            str(Path(sys.prefix) / "bin" / "mpiexec"),
+            "-n",
+            "2",
+            sys.executable,
+            str(script),
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        check=False,
+    )
     assert run.returncode == 0, run.stderr
     lines = [json.loads((tmp_path / f"rank{r}.json").read_text()) for r in (0, 1)]
     for line in lines:
@@ -132,8 +144,15 @@ def _mpiexec(n: int, *args: str, cwd: Path) -> None:
 
     if has_plugin():
         env["FJCAL_PLUGIN"] = str(plugin_path())
-    run = subprocess.run([str(MPIEXEC), "-n", str(n), sys.executable, str(RANKS_SCRIPT), *args],
-                         capture_output=True, text=True, timeout=600, env=env, cwd=cwd, check=False)
+    run = subprocess.run(
+        [str(MPIEXEC), "-n", str(n), sys.executable, str(RANKS_SCRIPT), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+        cwd=cwd,
+        check=False,
+    )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
 
 
@@ -218,8 +237,21 @@ def test_cli_refuses_ranks_per_test_that_do_not_divide_the_ranks(tmp_path, caplo
     case = tmp_path / "case.yaml"
     case.write_text(yaml.safe_dump({"name": "t"}))
     out = tmp_path / "run"
-    assert main(["calibrate", str(case), "--out", str(out), "--parallel", "serial",
-                 "--ranks-per-test", "2"]) == 2
+    assert (
+        main(
+            [
+                "calibrate",
+                str(case),
+                "--out",
+                str(out),
+                "--parallel",
+                "serial",
+                "--ranks-per-test",
+                "2",
+            ]
+        )
+        == 2
+    )
     assert "--ranks-per-test = 2: must divide the number of MPI ranks (1" in caplog.text
     case.write_text(yaml.safe_dump({"name": "t", "parallel": {"ranks_per_test": 2}}))
     assert main(["calibrate", str(case), "--out", str(out), "--parallel", "serial"]) == 2

@@ -166,7 +166,8 @@ def test_a_billion_laughs_file_is_refused_at_once(tmp_path: Path) -> None:
     parsing, before anything is expanded, with a message of one short line."""
     lines = ["name: t", "a: &a [x, x, x, x, x, x, x, x, x]"]
     lines += [
-        f"{c}: &{c} [" + ", ".join([f"*{p}"] * 9) + "]" for p, c in zip("abcdefgh", "bcdefghi", strict=True)
+        f"{c}: &{c} [" + ", ".join([f"*{p}"] * 9) + "]"
+        for p, c in zip("abcdefgh", "bcdefghi", strict=True)
     ]
     path = _file(tmp_path, "\n".join(lines) + "\n")
     start = time.monotonic()

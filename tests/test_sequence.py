@@ -102,9 +102,12 @@ def test_recorded_pair_order_is_the_papers(runs, method):
     for k in range(1, passes + 1):
         expected += [(k, "inner", name) for name in INNER_ORDER] + [(k, "outer", "fa")]
     assert order[: len(expected)] == expected
-    tail = order[len(expected):]
-    assert tail in ([], [(passes, "final", "coh")], [(passes, "final", "coh"),
-                                                      (passes, "verify", "verify")])
+    tail = order[len(expected) :]
+    assert tail in (
+        [],
+        [(passes, "final", "coh")],
+        [(passes, "final", "coh"), (passes, "verify", "verify")],
+    )
     assert [e["eval"] for e in entries] == list(range(len(entries)))
 
 
@@ -188,8 +191,10 @@ def test_ratio_minimum_above_target_stops_with_clear_message(tmp_path):
     assert last
     lowest = min(e["macro"]["ratio"] for e in last)
     assert lowest > T["ratio"]
-    assert f"minimum sigma_c/|sigma_t| ({lowest:.4g}) is above the target ({T['ratio']:.4g})" \
+    assert (
+        f"minimum sigma_c/|sigma_t| ({lowest:.4g}) is above the target ({T['ratio']:.4g})"
         in result.message
+    )
     assert (tmp_path / "calibration.json").is_file()
     summary = json.loads((tmp_path / "calibration.json").read_text())
     assert summary["converged"] is False and summary["flag"] == "no_root"
@@ -225,8 +230,9 @@ def test_drift_beyond_tolerance_is_reported(tmp_path):
     # pair) leaves some targets out of tolerance: not converged, and the message names exactly
     # the properties whose (independently computed) error exceeds the tolerance
     rock = SyntheticRock()
-    result = calibrate(make_case(max_iterations=20), rock, tmp_path, method="secant",
-                       tolerance=0.01)
+    result = calibrate(
+        make_case(max_iterations=20), rock, tmp_path, method="secant", tolerance=0.01
+    )
     errors = true_errors(rock, result.micro)
     bad = sorted(k for k, e in errors.items() if abs(e) > 0.01)
     assert bad, errors
@@ -259,12 +265,33 @@ def test_record_files_and_summary(runs):
     csv_lines = (d / "record.csv").read_text().splitlines()
     assert len(csv_lines) == len(lines) + 1 == result.iterations + 1
     entry = json.loads(lines[0])
-    for key in ("pass", "pair", "iteration", "micro", "macro", "errors", "run_dir",
-                "wall_time", "timestamp"):
+    for key in (
+        "pass",
+        "pair",
+        "iteration",
+        "micro",
+        "macro",
+        "errors",
+        "run_dir",
+        "wall_time",
+        "timestamp",
+    ):
         assert key in entry
     summary = json.loads((d / "calibration.json").read_text())
-    for key in ("converged", "errors", "iterations", "wall_time", "method", "tolerance",
-                "micro", "macro", "targets", "seed", "flag", "message"):
+    for key in (
+        "converged",
+        "errors",
+        "iterations",
+        "wall_time",
+        "method",
+        "tolerance",
+        "micro",
+        "macro",
+        "targets",
+        "seed",
+        "flag",
+        "message",
+    ):
         assert key in summary
     assert set(summary["errors"]) == {"E", "nu", "sigma_t", "sigma_c", "ratio", "phi"}
     assert summary["converged"] is True and summary["iterations"] == result.iterations
@@ -326,8 +353,9 @@ def test_resume_after_truncation_reproduces_the_result(runs, tmp_path, caplog, m
 def test_progress_callback_and_logging(tmp_path, caplog):
     seen = []
     with caplog.at_level(logging.INFO, logger="fjcal.calibrate"):
-        result = calibrate(make_case(), SyntheticRock(), tmp_path, method="secant",
-                           progress=seen.append)
+        result = calibrate(
+            make_case(), SyntheticRock(), tmp_path, method="secant", progress=seen.append
+        )
     assert len(seen) == result.iterations
     assert [p.evaluations for p in seen] == list(range(1, result.iterations + 1))
     assert seen[0].pair == "ratio" and seen[0].iteration == 1
@@ -341,8 +369,14 @@ def test_progress_callback_and_logging(tmp_path, caplog):
 
 def test_report_tables_match_the_paper():
     # paper Tables 4 and 5 (Rewan): errors and R recomputed from the published values
-    macro = {"nu": 0.193, "E": 9.69e9, "sigma_t": 2.94e6, "sigma_c": 32.47e6, "ratio": 11.01,
-             "phi": 56.01}
+    macro = {
+        "nu": 0.193,
+        "E": 9.69e9,
+        "sigma_t": 2.94e6,
+        "sigma_c": 32.47e6,
+        "ratio": 11.01,
+        "phi": 56.01,
+    }
     targets = {**T, "phi_j": 27.8}
     summary = {
         "targets": targets,
@@ -351,20 +385,36 @@ def test_report_tables_match_the_paper():
         "micro": Micro().to_dict(),  # the defaults are the paper's Table 5
     }
     t4 = table4(summary)
-    for text in ("+1.58", "-0.10", "-2.00", "+0.22", "+1.94", "+2.39", "| 9.70 | 9.69 |",
-                 "| 32.40 | 32.47 |"):
+    for text in (
+        "+1.58",
+        "-0.10",
+        "-2.00",
+        "+0.22",
+        "+1.94",
+        "+2.39",
+        "| 9.70 | 9.69 |",
+        "| 32.40 | 32.47 |",
+    ):
         assert text in t4, text
     t5 = table5(summary)
-    for text in ("| 2.84 | 14.95 |", "| 10.20 | 1.05 |", "| 4.47 | 1.49 |", "| 14.28 | 0.44 |",
-                 "| 3.19 | 0.30 |", "| 42.97 | 0.79 |", "27.80 (mu = 0.53) | 1.00 |"):
+    for text in (
+        "| 2.84 | 14.95 |",
+        "| 10.20 | 1.05 |",
+        "| 4.47 | 1.49 |",
+        "| 14.28 | 0.44 |",
+        "| 3.19 | 0.30 |",
+        "| 42.97 | 0.79 |",
+        "27.80 (mu = 0.53) | 1.00 |",
+    ):
         assert text in t5, text
 
 
 def test_report_written_with_tables_plot_and_damage(runs, tmp_path):
     result, rock, d = runs["bisect"]
     m = rock.macro(result.micro)
-    ucs = StubResult("ucs", sigma_c=m["sigma_c"], sigma_ci=0.46 * m["sigma_c"],
-                     sigma_cd=0.83 * m["sigma_c"])
+    ucs = StubResult(
+        "ucs", sigma_c=m["sigma_c"], sigma_ci=0.46 * m["sigma_c"], sigma_cd=0.83 * m["sigma_c"]
+    )
     path = write_report(result, d / "record.jsonl", tmp_path, ucs_result=ucs)
     text = path.read_text()
     assert path.name == "report.md"
@@ -406,8 +456,13 @@ def test_warm_start_from_a_calibration_costs_fewer_evaluations(runs, tmp_path):
     text = write_report(warm, tmp_path / "warm" / "record.jsonl", tmp_path / "warm").read_text()
     assert f"Warm start (`--start`): E_c {cold.micro.emod / 1e9:.3g} GPa" in text
 
-    off = replace(cold.micro, emod=1.3 * cold.micro.emod, ten=0.8 * cold.micro.ten,
-                  coh=0.9 * cold.micro.coh, fa=cold.micro.fa - 6.0)
+    off = replace(
+        cold.micro,
+        emod=1.3 * cold.micro.emod,
+        ten=0.8 * cold.micro.ten,
+        coh=0.9 * cold.micro.coh,
+        fa=cold.micro.fa - 6.0,
+    )
     rock2 = SyntheticRock()
     res = calibrate(make_case(), rock2, tmp_path / "off", method="bisect", start=off)
     assert res.converged

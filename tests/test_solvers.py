@@ -287,8 +287,7 @@ def test_max_iterations(method):
 
 def test_result_is_frozen_and_scipy_shaped():
     r = drive("secant", power(0.5, 0.7))
-    for name in ("root", "iterations", "function_calls", "converged", "flag", "method",
-                 "history"):
+    for name in ("root", "iterations", "function_calls", "converged", "flag", "method", "history"):
         assert hasattr(r, name)
     assert r.method == "secant" and isinstance(r.history, tuple)
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -368,8 +367,16 @@ def test_step_rules_on_a_hand_made_bracket():
     from fjcal.calibrate.rules import RULES
 
     def bracket() -> Bracket:
-        b = Bracket(x1=1.0, tol=TOL, lower=1e-3, upper=1e3, max_widenings=8, direction=1,
-                    note=lambda _: None, on_replace=lambda *_: None)
+        b = Bracket(
+            x1=1.0,
+            tol=TOL,
+            lower=1e-3,
+            upper=1e3,
+            max_widenings=8,
+            direction=1,
+            note=lambda _: None,
+            on_replace=lambda *_: None,
+        )
         p1, p2 = Point(1.0, 1.0 / 0.64 - 1.0, 0), Point(0.5, 0.25 / 0.64 - 1.0, 1)
         b.points = [p1, p2]
         b.lo, b.hi, b.sign_change = End(0.5, p2), End(1.0, p1), True

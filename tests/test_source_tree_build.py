@@ -176,7 +176,9 @@ def test_edited_cmakelists_is_valid_cmake(fake_tree: Path) -> None:
     _install_ok(fake_tree)
     proc = subprocess.run(
         ["cmake", "-P", str(fake_tree / "cmake" / "CMakeLists.txt")],
-        capture_output=True, text=True, check=False,
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     seen = re.findall(r"^-- package (\S+)$", proc.stdout, flags=re.MULTILINE)

@@ -175,8 +175,16 @@ def test_install_joints_type_fractions_are_seeded() -> None:
     rng = np.random.default_rng(3)
     x = rng.uniform(0.0, 0.02, (400, 2))
     r = np.full(400, 0.4e-3)
-    p = Packing(width=0.02, height=0.02, resolution=20, bcn=None, gap_ratio=0.5,
-                slit_fraction=0.25, gapped_fraction=0.15, gap0_mean=1e-5)
+    p = Packing(
+        width=0.02,
+        height=0.02,
+        resolution=20,
+        bcn=None,
+        gap_ratio=0.5,
+        slit_fraction=0.25,
+        gapped_fraction=0.15,
+        gap0_mean=1e-5,
+    )
     a = install_joints(x, r, p, np.random.default_rng(11))
     b = install_joints(x, r, p, np.random.default_rng(11))
     c = install_joints(x, r, p, np.random.default_rng(12))
@@ -251,8 +259,10 @@ run 0
     # pair virial plus the wall contacts' branch vectors (centre -> contact point), area W H:
     # compression-positive trace = sum_pairs d f + sum_walls l F
     wall_virial = (
-        np.sum((x[:, 0] - 0.0) * fx_lo) + np.sum((w - x[:, 0]) * -fx_hi)
-        + np.sum((x[:, 1] - 0.0) * fy_lo) + np.sum((h - x[:, 1]) * -fy_hi)
+        np.sum((x[:, 0] - 0.0) * fx_lo)
+        + np.sum((w - x[:, 0]) * -fx_hi)
+        + np.sum((x[:, 1] - 0.0) * fy_lo)
+        + np.sum((h - x[:, 1]) * -fy_hi)
     )
     virial = 0.5 * (-np.sum(s[:, 0] + s[:, 1]) + wall_virial) / area
     return {
@@ -316,8 +326,21 @@ def test_pack_bcn_porosity_and_files(packed) -> None:
     assert "3 bond types" in text
     assert f"{-0.5 * SMALL.width!r} {1.5 * SMALL.width!r} xlo xhi" in text
     info = json.loads((packed.directory / "specimen.json").read_text())
-    for key in ("porosity", "bcn", "n_particles", "n_joints", "seed", "gap_ratio_used", "walls",
-                "packing", "sigma_m", "iterations", "relaxed", "fjcal_version", "files"):
+    for key in (
+        "porosity",
+        "bcn",
+        "n_particles",
+        "n_joints",
+        "seed",
+        "gap_ratio_used",
+        "walls",
+        "packing",
+        "sigma_m",
+        "iterations",
+        "relaxed",
+        "fjcal_version",
+        "files",
+    ):
         assert key in info
     assert info["walls"] == {"xlo": 0.0, "xhi": SMALL.width, "ylo": 0.0, "yhi": SMALL.height}
     assert info["packing"] == SMALL.to_dict()

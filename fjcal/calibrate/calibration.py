@@ -98,8 +98,9 @@ def level_plan(case: Case, out: str | Path) -> list[Level]:
     if not levels:
         return [Level(1, 1, case, run)]
     n = len(levels)
-    return [Level(i, n, case.level_case(lv), run / f"level-{i}")
-            for i, lv in enumerate(levels, start=1)]
+    return [
+        Level(i, n, case.level_case(lv), run / f"level-{i}") for i, lv in enumerate(levels, start=1)
+    ]
 
 
 def _flat(data: Any, prefix: str = "") -> dict[str, Any]:
@@ -135,13 +136,13 @@ def check_case(case: Case, out: str | Path, *, resume: bool, is_root: bool = Tru
         try:
             recorded = case_from_dict(yaml.safe_load(path.read_text(encoding="utf-8"))).to_dict()
         except (CaseError, OSError, yaml.YAMLError) as exc:
-            raise CaseError(f"{path}: cannot read the recorded case ({exc}); resume is not safe",
-                            key="--resume") from None
+            raise CaseError(
+                f"{path}: cannot read the recorded case ({exc}); resume is not safe", key="--resume"
+            ) from None
         there, here = _flat({**recorded, "name": None}), _flat({**now, "name": None})
         diff = sorted(k for k in set(there) | set(here) if there.get(k) != here.get(k))
         if diff:
-            shown = "; ".join(f"{k}: {there.get(k)!r} there, {here.get(k)!r} now"
-                              for k in diff[:6])
+            shown = "; ".join(f"{k}: {there.get(k)!r} there, {here.get(k)!r} now" for k in diff[:6])
             more = f" and {len(diff) - 6} more" if len(diff) > 6 else ""
             raise CaseError(
                 f"--resume {out}: the case differs from the one this calibration began with "
@@ -151,11 +152,18 @@ def check_case(case: Case, out: str | Path, *, resume: bool, is_root: bool = Tru
             )
         return
     if resume and (Path(out) / SUMMARY_JSON).is_file():
-        logger.warning("%s: no %s (a run from an older fjcal); the case cannot be checked and is "
-                       "recorded now", out, CASE_YAML)
+        logger.warning(
+            "%s: no %s (a run from an older fjcal); the case cannot be checked and is recorded now",
+            out,
+            CASE_YAML,
+        )
     if is_root and (not resume or not path.is_file()):
-        write_case(case, path, "The case this calibration runs (case file + command-line "
-                   "overrides); --resume refuses another.")
+        write_case(
+            case,
+            path,
+            "The case this calibration runs (case file + command-line "
+            "overrides); --resume refuses another.",
+        )
 
 
 def write_case(case: Case, path: Path, note: str) -> Path:
@@ -274,8 +282,9 @@ def calibrate(
     case = _overrides(case, method, tolerance)
     out = Path(out_dir)
     record = out / RECORD_JSONL
-    if not resume and ((out / SUMMARY_JSON).is_file()
-                       or (record.is_file() and record.stat().st_size > 0)):
+    if not resume and (
+        (out / SUMMARY_JSON).is_file() or (record.is_file() and record.stat().st_size > 0)
+    ):
         raise RecordError(
             f"{out}: a calibration already exists here; resume it (resume=True, --resume) or "
             "choose another output directory"
@@ -303,17 +312,26 @@ def calibrate(
             level.dir.mkdir(parents=True, exist_ok=True)
         done = read_finished(level.dir) if resume and level.count > 1 else None
         if done is not None:
-            logger.log(logging.INFO if is_root else logging.DEBUG,
-                       "level %d of %d finished before (flag %s): %s", level.index, level.count,
-                       done.flag, level.dir)
+            logger.log(
+                logging.INFO if is_root else logging.DEBUG,
+                "level %d of %d finished before (flag %s): %s",
+                level.index,
+                level.count,
+                done.flag,
+                level.dir,
+            )
         else:
             if level.count > 1:
                 logger.log(
                     logging.INFO if is_root else logging.DEBUG,
                     "level %d of %d in %s: R = %d, step strain %.3g, tolerance %.2f%%, %d "
                     "packing%s",
-                    level.index, level.count, level.dir, level.case.packing.resolution,
-                    level.case.loading.step_strain, 100 * level.case.calibration.tolerance,
+                    level.index,
+                    level.count,
+                    level.dir,
+                    level.case.packing.resolution,
+                    level.case.loading.step_strain,
+                    100 * level.case.calibration.tolerance,
                     level.case.calibration.replicates,
                     "s" if level.case.calibration.replicates != 1 else "",
                 )
@@ -334,9 +352,12 @@ def calibrate(
             final_lab = level_lab
             if is_root and level.count > 1:  # the level's own result and case, in its folder
                 dump_micro(done.micro, level.dir / MICRO_YAML)
-                write_case(level.case, level.dir / CASE_YAML,
-                           f"Level {level.index} of {level.count} of {out / CASE_YAML}: the "
-                           "case this level ran (fjcal test reads it beside micro.yaml).")
+                write_case(
+                    level.case,
+                    level.dir / CASE_YAML,
+                    f"Level {level.index} of {level.count} of {out / CASE_YAML}: the "
+                    "case this level ran (fjcal test reads it beside micro.yaml).",
+                )
                 write_json_atomic(level.dir / SUMMARY_JSON, done.to_dict())
         results.append(done)
         level_start = done.micro
@@ -345,7 +366,10 @@ def calibrate(
                 logging.WARNING if is_root else logging.DEBUG,
                 "level %d of %d did not converge (flag %s); level %d starts from its best "
                 "micro-properties",
-                level.index, level.count, done.flag, level.index + 1,
+                level.index,
+                level.count,
+                done.flag,
+                level.index + 1,
             )
     final = results[-1]
     summaries = tuple(
@@ -357,7 +381,11 @@ def calibrate(
         )
         write_json_atomic(out / SUMMARY_JSON, running.to_dict(provisional=True))
     verification, verification_run = _verification(
-        final, levels[-1], lab if final_lab is None else final_lab, out, resume=resume,
+        final,
+        levels[-1],
+        lab if final_lab is None else final_lab,
+        out,
+        resume=resume,
         is_root=is_root,
     )
     result = dataclasses.replace(
@@ -389,7 +417,9 @@ def _summary_sink(
         if not is_root:
             return
         write_json_atomic(level.dir / SUMMARY_JSON, summary)
-        so_far = [{**lv.describe(), **_level_outcome(r)} for lv, r in zip(levels, done, strict=False)]
+        so_far = [
+            {**lv.describe(), **_level_outcome(r)} for lv, r in zip(levels, done, strict=False)
+        ]
         so_far.append({**level.describe(), "flag": "running"})
         message = f"level {level.index} of {level.count}: {summary.get('message', '')}"
         write_json_atomic(out / SUMMARY_JSON, {**summary, "message": message, "levels": so_far})
@@ -427,10 +457,13 @@ def _verification(
         return None, None
     missing = [key for key in ERROR_KEYS if key not in final.errors]
     if missing:
-        why = (f"the evaluation at the calibrated micro-properties gave no {', '.join(missing)} "
-               f"(flag {final.flag}); the held-out packings would not either")
-        logger.log(logging.INFO if is_root else logging.DEBUG, "held-out verification skipped: %s",
-                   why)
+        why = (
+            f"the evaluation at the calibrated micro-properties gave no {', '.join(missing)} "
+            f"(flag {final.flag}); the held-out packings would not either"
+        )
+        logger.log(
+            logging.INFO if is_root else logging.DEBUG, "held-out verification skipped: %s", why
+        )
         return None, {"seeds": seeds, "skipped": why}
     try:
         stats, run = verify_held_out(

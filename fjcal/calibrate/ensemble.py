@@ -84,13 +84,15 @@ def ensemble(per_packing: Sequence[Mapping[str, float]]) -> Ensemble:
         c, t = macro["sigma_c"], macro["sigma_t"]
         r = c / t
         macro["ratio"] = r
-        ses["ratio"] = _se([r * (ck / c - tk / t) for ck, tk in zip(full["sigma_c"],
-                                                                     full["sigma_t"], strict=True)])
+        ses["ratio"] = _se(
+            [r * (ck / c - tk / t) for ck, tk in zip(full["sigma_c"], full["sigma_t"], strict=True)]
+        )
     return Ensemble(macro, ses, values)
 
 
 def verification_statistics(
-    values: Mapping[str, Sequence[float | None]], targets: Mapping[str, float],
+    values: Mapping[str, Sequence[float | None]],
+    targets: Mapping[str, float],
     keys: Sequence[str],
 ) -> dict[str, dict[str, Any]]:
     """Mean, sd, n and error of each property in ``keys`` over the held-out packings.

@@ -291,8 +291,13 @@ class Evaluator:
                     if per_seed[t][i] is not None:
                         continue
                     if out is None:
-                        entry = {"success": False, "reason": crash, "macro": {},
-                                 "run_dir": None, "wall_time": None}
+                        entry = {
+                            "success": False,
+                            "reason": crash,
+                            "macro": {},
+                            "run_dir": None,
+                            "wall_time": None,
+                        }
                     else:
                         entry = _extract(t, results[i], self.record.run_dir)
                     tkey = evaluation_key(values, (t,), sd)

@@ -81,11 +81,11 @@ class _Task:
         spec = load_specimen(self.specimen_dir)
         test = TESTS[self.kind]
         if self.sigma3 is None:
-            return test.run(spec, self.micro, self.loading, self.out_dir, seed=self.seed,
-                            comm=comm)
+            return test.run(spec, self.micro, self.loading, self.out_dir, seed=self.seed, comm=comm)
         assert test.stage is not None, f"{self.kind} has no stages"
-        return test.stage(spec, self.micro, self.loading, self.sigma3, self.out_dir,
-                          seed=self.seed, comm=comm)
+        return test.stage(
+            spec, self.micro, self.loading, self.sigma3, self.out_dir, seed=self.seed, comm=comm
+        )
 
     def _finished(self) -> Any:
         """The result already in ``out_dir`` from the same inputs (a resumed run), or None."""
@@ -98,9 +98,13 @@ class _Task:
             result = read_result(path)
         except (ValueError, KeyError, TypeError, OSError):
             return None
-        same = (result.micro == self.micro and result.loading == self.loading
-                and result.seed == self.seed and result.test == self.kind
-                and (self.sigma3 is None or getattr(result, "sigma3", None) == self.sigma3))
+        same = (
+            result.micro == self.micro
+            and result.loading == self.loading
+            and result.seed == self.seed
+            and result.test == self.kind
+            and (self.sigma3 is None or getattr(result, "sigma3", None) == self.sigma3)
+        )
         return result if same and result.success else None
 
 
@@ -123,11 +127,17 @@ class _PackTask:
         log.info("packing seed %d into %s (once per calibration)", self.seed, self.out_dir)
         limit = MAX_PARTICLES if self.max_particles is None else self.max_particles
         try:
-            pack(self.case.packing, self.out_dir, seed=self.seed, micro=self.case.micro,
-                 max_particles=limit)
+            pack(
+                self.case.packing,
+                self.out_dir,
+                seed=self.seed,
+                micro=self.case.micro,
+                max_particles=limit,
+            )
         except Exception as exc:  # name the packing that failed on every rank
-            raise PackingFailedError(f"packing seed {self.seed} into {self.out_dir} failed: "
-                                     f"{exc}") from exc
+            raise PackingFailedError(
+                f"packing seed {self.seed} into {self.out_dir} failed: {exc}"
+            ) from exc
         return str(self.out_dir)
 
 
@@ -185,8 +195,13 @@ class LammpsLab:
     """
 
     def __init__(
-        self, case: Case, out_dir: str | Path, *, executor: Executor | None = None,
-        resume: bool = False, max_particles: int | None = None,
+        self,
+        case: Case,
+        out_dir: str | Path,
+        *,
+        executor: Executor | None = None,
+        resume: bool = False,
+        max_particles: int | None = None,
     ) -> None:
         self.case = case
         self.out_dir = Path(out_dir)
@@ -247,8 +262,7 @@ class LammpsLab:
         for sd in seeds:
             info_file = self.specimen_path(sd) / "specimen.json"
             if not info_file.is_file():
-                missing.append(_PackTask(self.case, sd, self.specimen_path(sd),
-                                         self.max_particles))
+                missing.append(_PackTask(self.case, sd, self.specimen_path(sd), self.max_particles))
                 continue
             try:
                 self._check_specimen(json.loads(info_file.read_text()), sd)
@@ -331,19 +345,35 @@ class LammpsLab:
         tasks: list[tuple[tuple[str, int], _Task]] = []
         tri_dirs: dict[int, Path] = {}
         for sd in seeds:
-            common = {"specimen_dir": spec_dirs[sd], "micro": micro,
-                      "loading": self.case.loading, "seed": sd}
+            common = {
+                "specimen_dir": spec_dirs[sd],
+                "micro": micro,
+                "loading": self.case.loading,
+                "seed": sd,
+            }
             for test in singles:
                 out_dir = evals / evaluation_key(values, (test,), sd) / test
                 tasks.append(((test, sd), _Task(kind=test, out_dir=out_dir, **common)))
             tri_dirs[sd] = evals / evaluation_key(values, ("triaxial",), sd) / "triaxial"
             for k, s3 in enumerate(stages):
-                tasks.append(((f"stage{k}", sd), _Task(
-                    kind="triaxial", sigma3=s3, out_dir=tri_dirs[sd] / f"stage{k:02d}",
-                    **common)))
-        log.debug("evaluation %s: %d tasks on %d rank(s), %d per test",
-                  evaluation_key(values, tests, seeds[0] if len(seeds) == 1 else list(seeds)),
-                  len(tasks), self.executor.size, getattr(self.executor, "ranks_per_task", 1))
+                tasks.append(
+                    (
+                        (f"stage{k}", sd),
+                        _Task(
+                            kind="triaxial",
+                            sigma3=s3,
+                            out_dir=tri_dirs[sd] / f"stage{k:02d}",
+                            **common,
+                        ),
+                    )
+                )
+        log.debug(
+            "evaluation %s: %d tasks on %d rank(s), %d per test",
+            evaluation_key(values, tests, seeds[0] if len(seeds) == 1 else list(seeds)),
+            len(tasks),
+            self.executor.size,
+            getattr(self.executor, "ranks_per_task", 1),
+        )
         costs = [_cost(task, stages[-1] if stages else 0.0) for _, task in tasks]
         run = functools.partial(_run, comm=task_comm(self.executor))
         done = self.executor.map(run, [task for _, task in tasks], costs)
@@ -353,9 +383,14 @@ class LammpsLab:
             sigma_c = self.case.targets.effective()["sigma_c"]
             out["triaxial"] = [
                 assemble_triaxial(
-                    [by_name[(f"stage{k}", sd)] for k in range(len(stages))], sigma_c=sigma_c,
-                    sigma3_max=stages[-1], seed=sd, micro=micro, loading=self.case.loading,
-                    run_dir=tri_dirs[sd], write=self.executor.is_root,
+                    [by_name[(f"stage{k}", sd)] for k in range(len(stages))],
+                    sigma_c=sigma_c,
+                    sigma3_max=stages[-1],
+                    seed=sd,
+                    micro=micro,
+                    loading=self.case.loading,
+                    run_dir=tri_dirs[sd],
+                    write=self.executor.is_root,
                 )
                 for sd in seeds
             ]

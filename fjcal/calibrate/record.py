@@ -71,13 +71,32 @@ _MICRO_COLUMNS = ("emod", "kratio", "ten", "coh", "fa", "fric", "strength_cov")
 _MACRO_COLUMNS = ("E", "nu", "sigma_t", "sigma_c", "ratio", "phi", "m_i", "sigma_ci", "sigma_cd")
 _ERROR_COLUMNS = ("E", "nu", "sigma_t", "sigma_c", "ratio", "phi")
 CSV_FIELDS: tuple[str, ...] = (
-    "eval", "pass", "stage", "pair", "iteration", "tests", "cached", "success", "reason",
-    "micro_name", "micro_value", "R", "macro_name", "macro_value", "target", "error",
+    "eval",
+    "pass",
+    "stage",
+    "pair",
+    "iteration",
+    "tests",
+    "cached",
+    "success",
+    "reason",
+    "micro_name",
+    "micro_value",
+    "R",
+    "macro_name",
+    "macro_value",
+    "target",
+    "error",
     *(f"micro.{k}" for k in _MICRO_COLUMNS),
     *(f"macro.{k}" for k in _MACRO_COLUMNS),
     *(f"error.{k}" for k in _ERROR_COLUMNS),
-    "run_dir", "wall_time", "timestamp", "key",
-    "level", "seeds", *(f"se.{k}" for k in _ERROR_COLUMNS),
+    "run_dir",
+    "wall_time",
+    "timestamp",
+    "key",
+    "level",
+    "seeds",
+    *(f"se.{k}" for k in _ERROR_COLUMNS),
 )
 """Columns of ``record.csv`` (fixed, so the file can be appended to)."""
 
@@ -177,8 +196,11 @@ def _flat(entry: Mapping[str, Any]) -> dict[str, Any]:
     ses = entry.get("standard_errors") or {}
     for col in _ERROR_COLUMNS:
         row[f"se.{col}"] = ses.get(col)
-    for group, cols in (("micro", _MICRO_COLUMNS), ("macro", _MACRO_COLUMNS),
-                        ("errors", _ERROR_COLUMNS)):
+    for group, cols in (
+        ("micro", _MICRO_COLUMNS),
+        ("macro", _MACRO_COLUMNS),
+        ("errors", _ERROR_COLUMNS),
+    ):
         values = entry.get(group) or {}
         prefix = "error" if group == "errors" else group
         for col in cols:
@@ -220,7 +242,11 @@ class CalibrationRecord:
     """
 
     def __init__(
-        self, run_dir: str | Path, *, resume: bool = False, write: bool = True,
+        self,
+        run_dir: str | Path,
+        *,
+        resume: bool = False,
+        write: bool = True,
         name: str = "record",
     ) -> None:
         self.run_dir = Path(run_dir)
@@ -238,9 +264,7 @@ class CalibrationRecord:
                 self._index(entry)
             if write:
                 self._rewrite_if_needed()
-            logger.info(
-                "resuming from %s: %d recorded evaluations", self.path, len(self.entries)
-            )
+            logger.info("resuming from %s: %d recorded evaluations", self.path, len(self.entries))
         elif self.path.exists() and self.path.stat().st_size > 0:
             raise RecordError(
                 f"{self.path}: a calibration record already exists; resume it (resume=True, "
@@ -262,8 +286,9 @@ class CalibrationRecord:
     def _rewrite_if_needed(self) -> None:
         """Rewrite both files from the valid entries when the files are not clean."""
         text = "".join(json.dumps(e, default=str) + "\n" for e in self.entries)
-        current = self.path.read_text(encoding="utf-8", errors="replace") if self.path.exists() \
-            else None
+        current = (
+            self.path.read_text(encoding="utf-8", errors="replace") if self.path.exists() else None
+        )
         if current != text:
             tmp = self.path.with_name(self.path.name + ".tmp")
             _fsync_write(tmp, text, "w")

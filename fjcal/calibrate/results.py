@@ -310,8 +310,9 @@ class CalibrationResult:
         return summary
 
     @classmethod
-    def from_dict(cls, summary: Mapping[str, Any], *, already_finished: bool = False
-                  ) -> CalibrationResult:
+    def from_dict(
+        cls, summary: Mapping[str, Any], *, already_finished: bool = False
+    ) -> CalibrationResult:
         """The result a final ``calibration.json`` mapping (:meth:`to_dict`) describes.
 
         The pairs' solver histories are not in the summary and come back empty;

@@ -121,6 +121,10 @@ def verify_held_out(
                 100.0 * st["error"],
             )
     for seed, reason in run["failed"].items():
-        logger.log(logging.WARNING if is_root else logging.DEBUG,
-                   "held-out packing seed %s: %s", seed, reason)
+        logger.log(
+            logging.WARNING if is_root else logging.DEBUG,
+            "held-out packing seed %s: %s",
+            seed,
+            reason,
+        )
     return stats, run

@@ -121,8 +121,9 @@ def import_fishtank(
     imported = convert(fish, name=name)
     for finding in imported.case.findings():  # a unit mistake in the FISHTank files
         if finding.error:
-            raise FishtankError(f"the imported case is implausible: {finding.text}",
-                                key=finding.check)
+            raise FishtankError(
+                f"the imported case is implausible: {finding.text}", key=finding.check
+            )
     text = render_case(imported)
     target.parent.mkdir(parents=True, exist_ok=True)
     # a temporary file of its own (not OUT.tmp): two imports into the same --out --force never

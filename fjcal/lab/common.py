@@ -71,8 +71,15 @@ def run_test(
     """
     spec = as_specimen(specimen)
     seed = spec.seed if seed is None else int(seed)
-    outcome, context = run_deck(test.parse({**params, "seed": seed}), spec, micro, loading,
-                                out_dir, comm=comm, progress=progress)
+    outcome, context = run_deck(
+        test.parse({**params, "seed": seed}),
+        spec,
+        micro,
+        loading,
+        out_dir,
+        comm=comm,
+        progress=progress,
+    )
     reason = failure_reason(outcome, context)
     base = {
         "success": not reason,

@@ -127,8 +127,9 @@ def _read_state(key: tuple[str, int, int]) -> dict[str, NDArray[Any]]:
     return state
 
 
-def _touching_unjoined(x: NDArray[np.float64], r: NDArray[np.float64],
-                       joints: NDArray[np.int64]) -> NDArray[np.int64]:
+def _touching_unjoined(
+    x: NDArray[np.float64], r: NDArray[np.float64], joints: NDArray[np.int64]
+) -> NDArray[np.int64]:
     """Pairs of discs that overlap now and have no flat joint (0-based, i < j)."""
     from scipy.spatial import cKDTree  # only when a timestep is worked out (slow to import)
 
@@ -145,8 +146,9 @@ def _touching_unjoined(x: NDArray[np.float64], r: NDArray[np.float64],
 
 
 @functools.lru_cache(maxsize=32)
-def _critical_timestep(key: tuple[str, int, int], emod: float, kratio: float, rmul: float,
-                       wall_kn: float) -> float:
+def _critical_timestep(
+    key: tuple[str, int, int], emod: float, kratio: float, rmul: float, wall_kn: float
+) -> float:
     """``t_crit`` of the vessel state ``key`` (see :func:`lab_timestep`), cached per stiffness."""
     state = _read_state(key)
     x, r, mass, bonds = state["x"], state["r"], state["mass"], state["bonds"]
@@ -170,8 +172,9 @@ def lab_timestep(specimen: Specimen, micro: Micro, loading: Loading) -> Timestep
     stiffness (``emod``, ``kratio``, ``rmul``, platen stiffness) in a process.
     """
     wall_kn = _wall_kn(micro, loading)
-    t_crit = _critical_timestep(_file_key(specimen.vessel_data), micro.emod, micro.kratio,
-                                specimen.packing.rmul, wall_kn)
+    t_crit = _critical_timestep(
+        _file_key(specimen.vessel_data), micro.emod, micro.kratio, specimen.packing.rmul, wall_kn
+    )
     if not (math.isfinite(t_crit) and t_crit > 0.0):
         raise LabError(f"critical timestep = {t_crit!r} s: the specimen has no contacts")
     return Timestep(t_crit=t_crit, dt=loading.timestep_factor * t_crit)
@@ -203,29 +206,39 @@ class DeckParams:
     STATE: ClassVar[str] = "vessel"  # "vessel" (vessel.data) or "free" (free.data)
     FAST: ClassVar[bool] = False  # whether loading.fast_factor applies (flatjoint/wall platens)
 
-    seed: int | None = _param(None, "int", "random seed; default: the specimen's", ge=0,
-                              optional=True)
+    seed: int | None = _param(
+        None, "int", "random seed; default: the specimen's", ge=0, optional=True
+    )
     plugin: str = ""  # FLATJOINT plugin for `plugin load` (a path); default: the one found
-    region_fraction: float = _param(0.8, "float", "measurement region size / specimen size",
-                                    gt=0, le=1)
-    vlimit_factor: float = _param(_VLIMIT_FACTOR, "float", "servo speed limit / loading speed",
-                                  gt=0)
+    region_fraction: float = _param(
+        0.8, "float", "measurement region size / specimen size", gt=0, le=1
+    )
+    vlimit_factor: float = _param(
+        _VLIMIT_FACTOR, "float", "servo speed limit / loading speed", gt=0
+    )
     stress_floor: float | None = _param(
-        None, "float", "Pa, a peak must exceed this before the stop rule applies", ge=0,
-        optional=True)
-    ke_limit: float | None = _param(None, "float", "J/m, kinetic energy that marks a run unstable",
-                                    gt=0, optional=True)
-    settle_samples: int = _param(_SETTLE_SAMPLES, "int",
-                                 "consecutive in-tolerance samples ending a servo phase", ge=1)
-    settle_max_steps: int | None = _param(None, "int", "steps allowed for a servo phase", ge=1,
-                                          optional=True)
+        None,
+        "float",
+        "Pa, a peak must exceed this before the stop rule applies",
+        ge=0,
+        optional=True,
+    )
+    ke_limit: float | None = _param(
+        None, "float", "J/m, kinetic energy that marks a run unstable", gt=0, optional=True
+    )
+    settle_samples: int = _param(
+        _SETTLE_SAMPLES, "int", "consecutive in-tolerance samples ending a servo phase", ge=1
+    )
+    settle_max_steps: int | None = _param(
+        None, "int", "steps allowed for a servo phase", ge=1, optional=True
+    )
     thermo_every: int = _param(0, "int", "steps between thermo lines (0: run ends only)", ge=0)
-    timing: int = _param(0, "int",
-                         "1: every run writes LAMMPS's timer breakdown to the log (post yes)",
-                         ge=0, le=1)
-    ramp_steps: int | None = _param(None, "int",
-                                    "steps over which the loading speed ramps up from 0", ge=0,
-                                    optional=True)
+    timing: int = _param(
+        0, "int", "1: every run writes LAMMPS's timer breakdown to the log (post yes)", ge=0, le=1
+    )
+    ramp_steps: int | None = _param(
+        None, "int", "steps over which the loading speed ramps up from 0", ge=0, optional=True
+    )
 
     def __post_init__(self) -> None:
         for name, rule in _rules(type(self)).items():
@@ -366,17 +379,29 @@ def build_context(
     data_file = spec.free_data if p.STATE == "free" else spec.vessel_data
     r = _read_state(_file_key(data_file))["r"]
     d_avg = float(np.mean(2.0 * r))
-    base = DeckBase(specimen=spec, micro=micro, loading=loading, width=width, height=height,
-                    n_sample=n_sample, strain_per_step=strain_per_step)
+    base = DeckBase(
+        specimen=spec,
+        micro=micro,
+        loading=loading,
+        width=width,
+        height=height,
+        n_sample=n_sample,
+        strain_per_step=strain_per_step,
+    )
 
     xc, yc = 0.5 * (walls.xlo + walls.xhi), 0.5 * (walls.ylo + walls.yhi)
     f = p.region_fraction
     grip = p.grip(height)
     gauge_w, gauge_h = f * width, f * (height - 2.0 * grip)
     gauge = {
-        "xlo": num(xc - 0.5 * gauge_w), "xhi": num(xc + 0.5 * gauge_w),
-        "ylo": num(yc - 0.5 * gauge_h), "yhi": num(yc + 0.5 * gauge_h),
-        "xc": num(xc), "yc": num(yc), "width": num(gauge_w), "height": num(gauge_h),
+        "xlo": num(xc - 0.5 * gauge_w),
+        "xhi": num(xc + 0.5 * gauge_w),
+        "ylo": num(yc - 0.5 * gauge_h),
+        "yhi": num(yc + 0.5 * gauge_h),
+        "xc": num(xc),
+        "yc": num(yc),
+        "width": num(gauge_w),
+        "height": num(gauge_h),
         "area": num(gauge_w * gauge_h * THICKNESS),
     }
 

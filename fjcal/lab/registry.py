@@ -63,14 +63,23 @@ class LabTest:
     stage: Callable[..., TestResult] | None = None
 
 
-TESTS: Mapping[str, LabTest] = MappingProxyType({
-    test.name: test for test in (
-        LabTest("ucs", UCSParams, UCSResult, run_ucs, cost=1.0),
-        LabTest("tension", TensionParams, TensionResult, run_tension, cost=0.5),
-        LabTest("triaxial", TriaxialParams, TriaxialResult, run_triaxial, cost=None,
-                stage=run_triaxial_stage),
-    )
-})
+TESTS: Mapping[str, LabTest] = MappingProxyType(
+    {
+        test.name: test
+        for test in (
+            LabTest("ucs", UCSParams, UCSResult, run_ucs, cost=1.0),
+            LabTest("tension", TensionParams, TensionResult, run_tension, cost=0.5),
+            LabTest(
+                "triaxial",
+                TriaxialParams,
+                TriaxialResult,
+                run_triaxial,
+                cost=None,
+                stage=run_triaxial_stage,
+            ),
+        )
+    }
+)
 """The lab tests by name, in the paper's order (read-only)."""
 
 

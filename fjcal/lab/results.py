@@ -183,8 +183,14 @@ class UCSResult(TestResult):
 
     MACRO: ClassVar[tuple[str, ...]] = ("E", "sigma_c")
     MACRO_EXTRA: ClassVar[tuple[str, ...]] = (
-        "nu", "sigma_ci", "sigma_cd", "E_tangent", "nu_tangent", "shear_crack_share",
-        "cracks_tensile", "cracks_shear",
+        "nu",
+        "sigma_ci",
+        "sigma_cd",
+        "E_tangent",
+        "nu_tangent",
+        "shear_crack_share",
+        "cracks_tensile",
+        "cracks_shear",
     )
 
     test: str = "ucs"
@@ -321,7 +327,11 @@ class TriaxialResult(TestResult):
 
     MACRO: ClassVar[tuple[str, ...]] = ("phi",)
     MACRO_EXTRA: ClassVar[tuple[str, ...]] = (
-        "m_i", "sigma_ci_hb", "phi_mc", "c_mc", "servo_max_deviation",
+        "m_i",
+        "sigma_ci_hb",
+        "phi_mc",
+        "c_mc",
+        "servo_max_deviation",
     )
 
     test: str = "triaxial"
@@ -384,8 +394,12 @@ def result_from_dict(data: dict[str, Any], base: str | Path | None = None) -> Te
                 if base is not None and not value.is_absolute():
                     value = Path(os.path.normpath(Path(base) / value))
         elif f.name == "stages":
-            value = tuple(result_from_dict({"micro": data.get("micro"), "loading":
-                                            data.get("loading"), **s}, base) for s in value)
+            value = tuple(
+                result_from_dict(
+                    {"micro": data.get("micro"), "loading": data.get("loading"), **s}, base
+                )
+                for s in value
+            )
         elif f.name in ("sigma3", "sigma1") and isinstance(value, list):
             value = tuple(NAN if v is None else float(v) for v in value)
         elif value is None:

@@ -46,12 +46,22 @@ log = logging.getLogger(__name__)
 STATUS_FILE = "status.yaml"
 SERIES_FILE = "timeseries.csv"
 
-_OUTPUTS = (STATUS_FILE, SERIES_FILE, "result.json", "seating.csv", "confinement.csv",
-            "cracks.dump", "final.dump", "joints.dump", "gauge_reference.dump")
+_OUTPUTS = (
+    STATUS_FILE,
+    SERIES_FILE,
+    "result.json",
+    "seating.csv",
+    "confinement.csv",
+    "cracks.dump",
+    "final.dump",
+    "joints.dump",
+    "gauge_reference.dump",
+)
 """Files a deck run writes; removed before a new run in the same directory."""
 
 _UNSTABLE_HINTS = re.compile(
-    r"non-numeric|out of range|lost atoms|bond atoms|missing|too many|\bnan\b|\binf\b")
+    r"non-numeric|out of range|lost atoms|bond atoms|missing|too many|\bnan\b|\binf\b"
+)
 """Words of a LAMMPS error that mean the run blew up (whole words for nan and inf: every
 LAMMPS error says "For more information")."""
 
@@ -153,9 +163,14 @@ def run_deck(
     if progress is not None and progress.interval > 0 and is_root(comm):
         sigma3 = float(getattr(params, "sigma3", 0.0))
         label = test if test != "triaxial" else f"triaxial stage sigma3 = {sigma3:.4g} Pa"
-        watch = ProgressWatcher(run_dir / SERIES_FILE, label=label, interval=progress.interval,
-                                expected=expected_peak_strain(test, progress.targets, sigma3),
-                                max_strain=loading.max_strain, drop=loading.drop_for(test))
+        watch = ProgressWatcher(
+            run_dir / SERIES_FILE,
+            label=label,
+            interval=progress.interval,
+            expected=expected_peak_strain(test, progress.targets, sigma3),
+            max_strain=loading.max_strain,
+            drop=loading.drop_for(test),
+        )
     try:
         with watch, open_lammps(comm=comm, log_file=run_dir / "log.lammps") as lmp:
             lmp.file(str(deck))
@@ -173,8 +188,9 @@ def run_deck(
     status = "error" if error else str(info.get("status", "error"))
     if not error and not info:
         error = f"the deck ended without writing {STATUS_FILE}"
-    outcome = DeckOutcome(status=status, info=info, series=series, error=error,
-                          wall_time=wall_time, deck=deck)
+    outcome = DeckOutcome(
+        status=status, info=info, series=series, error=error, wall_time=wall_time, deck=deck
+    )
     return outcome, context
 
 

@@ -35,10 +35,12 @@ class TensionParams(DeckParams):
     TEST: ClassVar[str] = "tension"
     STATE: ClassVar[str] = "free"
 
-    grip_fraction: float = _param(0.1, "float", "grip thickness / specimen height (FISHTank t_g)",
-                                  gt=0, le=0.4)
-    relax_steps: int | None = _param(None, "int", "steps of free relaxation before pulling", ge=0,
-                                     optional=True)
+    grip_fraction: float = _param(
+        0.1, "float", "grip thickness / specimen height (FISHTank t_g)", gt=0, le=0.4
+    )
+    relax_steps: int | None = _param(
+        None, "int", "steps of free relaxation before pulling", ge=0, optional=True
+    )
 
     def grip(self, height: float) -> float:
         return self.grip_fraction * height
@@ -56,8 +58,9 @@ class TensionParams(DeckParams):
         }
 
 
-def measure_tension(series: Mapping[str, NDArray[np.float64]],
-                    ipk: int | None = None) -> dict[str, Any]:
+def measure_tension(
+    series: Mapping[str, NDArray[np.float64]], ipk: int | None = None
+) -> dict[str, Any]:
     """|sigma_t| and crack counts of a tension time series (pure; tension-positive columns).
 
     Raises
@@ -106,8 +109,17 @@ def run_tension(
     Parameters are those of :func:`fjcal.lab.run_ucs`; deck parameters :class:`TensionParams`
     (``grip_fraction``, ``relax_steps`` and the common ones).
     """
-    run = run_test(TensionParams, specimen, micro, loading, out_dir, seed=seed, comm=comm,
-                   progress=progress, **params)
+    run = run_test(
+        TensionParams,
+        specimen,
+        micro,
+        loading,
+        out_dir,
+        seed=seed,
+        comm=comm,
+        progress=progress,
+        **params,
+    )
     result = TensionResult(**run.base)
     if result.success:
         try:
@@ -115,7 +127,10 @@ def run_tension(
             result = replace(result, **measure_tension(run.series, ipk))
         except (KeyError, ValueError) as exc:
             result = replace(result, success=False, reason=f"measurement: {exc}")
-    log.info("tension %s: sigma_t = %.4g Pa (%.1f s)",
-             "ok" if result.success else f"FAILED ({result.reason})",
-             result.sigma_t, result.wall_time)
+    log.info(
+        "tension %s: sigma_t = %.4g Pa (%.1f s)",
+        "ok" if result.success else f"FAILED ({result.reason})",
+        result.sigma_t,
+        result.wall_time,
+    )
     return finish(result, comm)

@@ -31,8 +31,17 @@ from fjcal.lammps_input import num
 from fjcal.parallel import is_root, task_comm
 from fjcal.specimen.files import Specimen
 
-__all__ = ["TriaxialParams", "fit_triaxial", "impossible_stage", "measure_triaxial_stage",
-           "run_triaxial", "run_triaxial_stage", "stage_cost", "stage_values", "triaxial_sigma3"]
+__all__ = [
+    "TriaxialParams",
+    "fit_triaxial",
+    "impossible_stage",
+    "measure_triaxial_stage",
+    "run_triaxial",
+    "run_triaxial_stage",
+    "stage_cost",
+    "stage_values",
+    "triaxial_sigma3",
+]
 
 log = logging.getLogger(__name__)
 
@@ -50,10 +59,10 @@ class TriaxialParams(ServoParams):
     FAST: ClassVar[bool] = True  # loading.fast_factor applies: only the peak enters the fit
 
     sigma3: float = _param(MISSING, "float", "Pa, confining stress", ge=0)
-    seating_stress: float = _param(1.0e5, "float", "Pa, least platen stress while confining",
-                                   gt=0)
-    wall_limit_fraction: float = _param(0.5, "float",
-                                        "largest lateral wall travel / specimen width", gt=0)
+    seating_stress: float = _param(1.0e5, "float", "Pa, least platen stress while confining", gt=0)
+    wall_limit_fraction: float = _param(
+        0.5, "float", "largest lateral wall travel / specimen width", gt=0
+    )
 
     def test_context(self, base: DeckBase) -> dict[str, Any]:
         ref = max(self.sigma3, self.seating_stress)
@@ -78,8 +87,9 @@ class _Mapper(Protocol):
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]: ...
 
 
-def measure_triaxial_stage(series: Mapping[str, NDArray[np.float64]],
-                           ipk: int | None = None, tolerance: float = 0.01) -> dict[str, Any]:
+def measure_triaxial_stage(
+    series: Mapping[str, NDArray[np.float64]], ipk: int | None = None, tolerance: float = 0.01
+) -> dict[str, Any]:
     """Peak values and servo deviation of one confined test (pure).
 
     Uses the columns ``axial_stress`` (sigma1), ``lateral_stress`` (mean lateral wall stress),
@@ -92,8 +102,9 @@ def measure_triaxial_stage(series: Mapping[str, NDArray[np.float64]],
     if ipk is None:
         ipk = int(np.argmax(q))
     dev = np.asarray(series["servo_deviation"], dtype=float)
-    mean_dev = np.asarray(series.get("servo_deviation_mean", np.full_like(dev, np.nan)),
-                          dtype=float)[1: ipk + 1]  # sample 0 has no interval behind it
+    mean_dev = np.asarray(
+        series.get("servo_deviation_mean", np.full_like(dev, np.nan)), dtype=float
+    )[1 : ipk + 1]  # sample 0 has no interval behind it
     return {
         "servo_max_deviation_mean": float(np.max(mean_dev)) if mean_dev.size else math.nan,
         "servo_within_tolerance": float(np.mean(dev[: ipk + 1] <= tolerance)),
@@ -133,8 +144,18 @@ def run_triaxial_stage(
     ``sigma3 = 0`` the lateral walls hold no stress to deviate from, and they stay NaN. A peak
     with ``sigma1`` not above the measured confinement is impossible and fails the stage.
     """
-    run = run_test(TriaxialParams, specimen, micro, loading, out_dir, seed=seed, comm=comm,
-                   progress=progress, sigma3=sigma3, **params)
+    run = run_test(
+        TriaxialParams,
+        specimen,
+        micro,
+        loading,
+        out_dir,
+        seed=seed,
+        comm=comm,
+        progress=progress,
+        sigma3=sigma3,
+        **params,
+    )
     result = TriaxialStageResult(sigma3=float(sigma3), **run.base)
     if result.success:
         try:
@@ -142,29 +163,43 @@ def run_triaxial_stage(
             values = stage_values(run.series, ipk, float(sigma3), loading.servo_tolerance)
             impossible = impossible_stage(values)
             if impossible:
-                result = replace(result, success=False,
-                                 reason=f"impossible measurement: {impossible}")
+                result = replace(
+                    result, success=False, reason=f"impossible measurement: {impossible}"
+                )
             else:
                 result = replace(result, **values)
         except (KeyError, IndexError, ValueError) as exc:
             result = replace(result, success=False, reason=f"measurement: {exc}")
     servo = ""
     if float(sigma3) > 0.0:
-        servo = (f", servo deviation max {result.servo_max_deviation:.3g}, max of interval "
-                 f"means {result.servo_max_deviation_mean:.3g}, "
-                 f"{100 * result.servo_within_tolerance:.1f} % of samples within tolerance")
-    log.info("triaxial stage sigma3 = %.4g Pa %s: sigma1 = %.4g Pa%s (%.1f s)", sigma3,
-             "ok" if result.success else f"FAILED ({result.reason})", result.sigma1, servo,
-             result.wall_time)
+        servo = (
+            f", servo deviation max {result.servo_max_deviation:.3g}, max of interval "
+            f"means {result.servo_max_deviation_mean:.3g}, "
+            f"{100 * result.servo_within_tolerance:.1f} % of samples within tolerance"
+        )
+    log.info(
+        "triaxial stage sigma3 = %.4g Pa %s: sigma1 = %.4g Pa%s (%.1f s)",
+        sigma3,
+        "ok" if result.success else f"FAILED ({result.reason})",
+        result.sigma1,
+        servo,
+        result.wall_time,
+    )
     return finish(result, comm)
 
 
-_SERVO_FIELDS = ("servo_max_deviation", "servo_max_deviation_end", "servo_mean_deviation",
-                 "servo_max_deviation_mean", "servo_within_tolerance")
+_SERVO_FIELDS = (
+    "servo_max_deviation",
+    "servo_max_deviation_end",
+    "servo_mean_deviation",
+    "servo_max_deviation_mean",
+    "servo_within_tolerance",
+)
 
 
-def stage_values(series: Mapping[str, NDArray[np.float64]], ipk: int, sigma3: float,
-                 tolerance: float) -> dict[str, Any]:
+def stage_values(
+    series: Mapping[str, NDArray[np.float64]], ipk: int, sigma3: float, tolerance: float
+) -> dict[str, Any]:
     """:func:`measure_triaxial_stage` of a stage at ``sigma3``, with the servo statistics NaN
     at ``sigma3 = 0`` (pure): an unconfined stage's walls hold no stress to deviate from."""
     values = measure_triaxial_stage(series, ipk, tolerance)
@@ -179,9 +214,11 @@ def impossible_stage(values: Mapping[str, Any]) -> str:
     q = float(values.get("deviator", math.nan))
     if q > 0.0:
         return ""
-    return (f"deviator stress at the peak = {q:.6g} Pa must be > 0 (sigma1 = "
-            f"{float(values.get('sigma1', math.nan)):.6g} Pa, lateral stress "
-            f"{float(values.get('sigma3_measured', math.nan)):.6g} Pa)")
+    return (
+        f"deviator stress at the peak = {q:.6g} Pa must be > 0 (sigma1 = "
+        f"{float(values.get('sigma1', math.nan)):.6g} Pa, lateral stress "
+        f"{float(values.get('sigma3_measured', math.nan)):.6g} Pa)"
+    )
 
 
 def stage_cost(sigma3: float, sigma3_max: float) -> float:
@@ -202,8 +239,9 @@ def triaxial_sigma3(sigma_c: float, loading: Loading) -> tuple[float, ...]:
     return tuple(float(v) for v in np.linspace(0.0, top, loading.triaxial_stages))
 
 
-def fit_triaxial(sigma3: Sequence[float], sigma1: Sequence[float],
-                 sigma3_max: float) -> dict[str, float]:
+def fit_triaxial(
+    sigma3: Sequence[float], sigma1: Sequence[float], sigma3_max: float
+) -> dict[str, float]:
     """Hoek-Brown fit with its equivalent phi (Table 1) and the Mohr-Coulomb fit beside it.
 
     Returns
@@ -224,11 +262,18 @@ def fit_triaxial(sigma3: Sequence[float], sigma1: Sequence[float],
     if len(sigma3) >= 3:
         hb = measure.hoek_brown_fit(sigma3, sigma1)
         phi, c = measure.hoek_brown_phi(hb.m_i, hb.sigma_ci, sigma3_max, _HB_S, _HB_A)
-        out.update(m_i=hb.m_i, sigma_ci_hb=hb.sigma_ci, hb_r2=hb.r2, hb_method=hb.method,
-                   phi=phi, c_hb=c)
+        out.update(
+            m_i=hb.m_i, sigma_ci_hb=hb.sigma_ci, hb_r2=hb.r2, hb_method=hb.method, phi=phi, c_hb=c
+        )
     else:
-        out.update(m_i=math.nan, sigma_ci_hb=math.nan, hb_r2=math.nan, hb_method="",
-                   phi=math.nan, c_hb=math.nan)
+        out.update(
+            m_i=math.nan,
+            sigma_ci_hb=math.nan,
+            hb_r2=math.nan,
+            hb_method="",
+            phi=math.nan,
+            c_hb=math.nan,
+        )
     return out
 
 
@@ -248,8 +293,14 @@ class _StageTask:
     def __call__(self, item: tuple[int, float], comm: Any = None) -> TriaxialStageResult:
         k, sigma3 = item
         return run_triaxial_stage(
-            self.specimen, self.micro, self.loading, sigma3,
-            self.out_dir / f"stage{k:02d}", seed=self.seed, comm=comm, progress=self.progress,
+            self.specimen,
+            self.micro,
+            self.loading,
+            sigma3,
+            self.out_dir / f"stage{k:02d}",
+            seed=self.seed,
+            comm=comm,
+            progress=self.progress,
             **dict(self.params),
         )
 
@@ -302,8 +353,12 @@ def run_triaxial(
     spec = as_specimen(specimen)
     out = Path(out_dir)
     seed = spec.seed if seed is None else int(seed)
-    base: dict[str, Any] = {"seed": seed, "micro": micro, "loading": loading,
-                            "run_dir": out.resolve()}
+    base: dict[str, Any] = {
+        "seed": seed,
+        "micro": micro,
+        "loading": loading,
+        "run_dir": out.resolve(),
+    }
     if sigma3 is not None:
         s3 = tuple(float(v) for v in sigma3)
         if len(s3) < 2 or min(s3) < 0.0:
@@ -317,31 +372,66 @@ def run_triaxial(
         elif sigma_c is not None:
             used_sigma_c, source = float(sigma_c), sigma_c_source or "sigma_c argument"
         else:
-            ucs = run_ucs(spec, micro, loading, out / "ucs", seed=seed, comm=comm,
-                          progress=progress, **_for_ucs(params))
+            ucs = run_ucs(
+                spec,
+                micro,
+                loading,
+                out / "ucs",
+                seed=seed,
+                comm=comm,
+                progress=progress,
+                **_for_ucs(params),
+            )
             if not ucs.success:
-                return finish(TriaxialResult(
-                    success=False, reason=f"UCS for sigma3_max failed: {ucs.reason}",
-                    wall_time=ucs.wall_time, **base), comm)
+                return finish(
+                    TriaxialResult(
+                        success=False,
+                        reason=f"UCS for sigma3_max failed: {ucs.reason}",
+                        wall_time=ucs.wall_time,
+                        **base,
+                    ),
+                    comm,
+                )
             used_sigma_c, source = ucs.sigma_c, "UCS test run in ucs"
         s3 = triaxial_sigma3(used_sigma_c, loading)
         sigma3_max = s3[-1]
     if source:
         log.info("triaxial: sigma_c = %.6g Pa from %s", used_sigma_c, source)
 
-    task = _StageTask(spec, micro, loading, out.resolve(), seed, tuple(sorted(params.items())),
-                      progress)
+    task = _StageTask(
+        spec, micro, loading, out.resolve(), seed, tuple(sorted(params.items())), progress
+    )
     items = list(enumerate(s3))
     if executor is None:
-        stages = [run_triaxial_stage(spec, micro, loading, v, out / f"stage{k:02d}", seed=seed,
-                                     comm=comm, progress=progress, **params) for k, v in items]
+        stages = [
+            run_triaxial_stage(
+                spec,
+                micro,
+                loading,
+                v,
+                out / f"stage{k:02d}",
+                seed=seed,
+                comm=comm,
+                progress=progress,
+                **params,
+            )
+            for k, v in items
+        ]
     else:
         costs = [stage_cost(v, sigma3_max) for _, v in items]  # longest first (fjcal.parallel)
         run = functools.partial(task, comm=task_comm(executor))
         stages = list(executor.map(run, items, costs))
-    return assemble_triaxial(stages, sigma_c=used_sigma_c, sigma3_max=sigma3_max, seed=seed,
-                             micro=micro, loading=loading, run_dir=out.resolve(),
-                             write=is_root(comm), sigma_c_source=source)
+    return assemble_triaxial(
+        stages,
+        sigma_c=used_sigma_c,
+        sigma3_max=sigma3_max,
+        seed=seed,
+        micro=micro,
+        loading=loading,
+        run_dir=out.resolve(),
+        write=is_root(comm),
+        sigma_c_source=source,
+    )
 
 
 def assemble_triaxial(
@@ -362,40 +452,62 @@ def assemble_triaxial(
     :func:`run_triaxial` and by callers that ran the stages themselves (e.g. side by side with
     other tests on MPI ranks).
     """
-    base: dict[str, Any] = {"seed": int(seed), "micro": micro, "loading": loading,
-                            "run_dir": Path(run_dir).resolve() if run_dir is not None else None}
+    base: dict[str, Any] = {
+        "seed": int(seed),
+        "micro": micro,
+        "loading": loading,
+        "run_dir": Path(run_dir).resolve() if run_dir is not None else None,
+    }
     wall = sum(st.wall_time for st in stages)
     result = TriaxialResult(
-        success=True, reason="", wall_time=wall, sigma3=tuple(st.sigma3 for st in stages),
-        sigma1=tuple(st.sigma1 for st in stages), sigma_c=float(sigma_c),
-        sigma3_max=float(sigma3_max), sigma_c_source=sigma_c_source, stages=tuple(stages),
+        success=True,
+        reason="",
+        wall_time=wall,
+        sigma3=tuple(st.sigma3 for st in stages),
+        sigma1=tuple(st.sigma1 for st in stages),
+        sigma_c=float(sigma_c),
+        sigma3_max=float(sigma3_max),
+        sigma_c_source=sigma_c_source,
+        stages=tuple(stages),
         steps=sum(st.steps for st in stages),
         dt=stages[0].dt if stages else math.nan,
         t_crit=stages[0].t_crit if stages else math.nan,
-        status="peak", **base,
+        status="peak",
+        **base,
     )
     failed = [f"sigma3 = {st.sigma3:.4g} Pa: {st.reason}" for st in stages if not st.success]
     confined = [st for st in stages if st.success and st.sigma3 > 0.0]
     result = replace(
         result,
         servo_max_deviation=max((st.servo_max_deviation for st in confined), default=math.nan),
-        servo_max_deviation_mean=max((st.servo_max_deviation_mean for st in confined),
-                                     default=math.nan),
-        servo_within_tolerance=min((st.servo_within_tolerance for st in confined),
-                                   default=math.nan),
+        servo_max_deviation_mean=max(
+            (st.servo_max_deviation_mean for st in confined), default=math.nan
+        ),
+        servo_within_tolerance=min(
+            (st.servo_within_tolerance for st in confined), default=math.nan
+        ),
     )
     if failed:
-        result = replace(result, success=False, status="stage_failed",
-                         reason=f"{len(failed)} of {len(stages)} stages failed: "
-                         + "; ".join(failed))
+        result = replace(
+            result,
+            success=False,
+            status="stage_failed",
+            reason=f"{len(failed)} of {len(stages)} stages failed: " + "; ".join(failed),
+        )
     else:
         try:
             result = replace(result, **fit_triaxial(result.sigma3, result.sigma1, sigma3_max))
         except measure.MeasureError as exc:
             result = replace(result, success=False, status="fit_failed", reason=f"fit: {exc}")
-    log.info("triaxial %s: phi = %.4g deg, m_i = %.4g, phi_mc = %.4g deg (%d stages, %.1f s)",
-             "ok" if result.success else f"FAILED ({result.reason})", result.phi, result.m_i,
-             result.phi_mc, len(stages), wall)
+    log.info(
+        "triaxial %s: phi = %.4g deg, m_i = %.4g, phi_mc = %.4g deg (%d stages, %.1f s)",
+        "ok" if result.success else f"FAILED ({result.reason})",
+        result.phi,
+        result.m_i,
+        result.phi_mc,
+        len(stages),
+        wall,
+    )
     if write and result.run_dir is not None:
         write_result(result, Path(result.run_dir) / RESULT_FILE)
     return result

@@ -37,8 +37,9 @@ class UCSParams(ServoParams):
 
     TEST: ClassVar[str] = "ucs"
 
-    seating_stress: float = _param(1.0e5, "float",
-                                   "Pa, platen stress before loading (FISHTank ct_Pc)", gt=0)
+    seating_stress: float = _param(
+        1.0e5, "float", "Pa, platen stress before loading (FISHTank ct_Pc)", gt=0
+    )
 
     def test_context(self, base: DeckBase) -> dict[str, Any]:
         return {
@@ -119,8 +120,9 @@ def measure_ucs(
     # (a start-of-loading transient, a disc meeting a platen, the first crack burst): 0.11
     # sigma_c over 10 Rewan packings at R = 20, LSR 0.50 (bench/nu_sigci.py)
     try:
-        out["sigma_ci"] = measure.crack_initiation_lsr(s, l_, out["sigma_cd"]) if n >= 3 \
-            else math.nan
+        out["sigma_ci"] = (
+            measure.crack_initiation_lsr(s, l_, out["sigma_cd"]) if n >= 3 else math.nan
+        )
     except measure.MeasureError as exc:
         log.info("UCS crack-initiation stress not measured: %s", exc)
         out["sigma_ci"] = math.nan
@@ -168,9 +170,11 @@ def drop_impossible_poisson(values: Mapping[str, Any]) -> tuple[dict[str, Any], 
             out[name] = math.nan
     if not dropped:
         return out, ""
-    return out, (f"{', '.join(dropped)} outside {lo:g} < nu < {hi:g} of an isotropic elastic 2D "
-                 "medium, not reported (too few discs in the measurement region, or failing "
-                 "before 50 % of the peak?)")
+    return out, (
+        f"{', '.join(dropped)} outside {lo:g} < nu < {hi:g} of an isotropic elastic 2D "
+        "medium, not reported (too few discs in the measurement region, or failing "
+        "before 50 % of the peak?)"
+    )
 
 
 def run_ucs(
@@ -214,8 +218,17 @@ def run_ucs(
         impossible Poisson's ratio is NaN with the reason in ``invalid``
         (:func:`drop_impossible_poisson`).
     """
-    run = run_test(UCSParams, specimen, micro, loading, out_dir, seed=seed, comm=comm,
-                   progress=progress, **params)
+    run = run_test(
+        UCSParams,
+        specimen,
+        micro,
+        loading,
+        out_dir,
+        seed=seed,
+        comm=comm,
+        progress=progress,
+        **params,
+    )
     result = UCSResult(**run.base)
     if result.success:
         try:
@@ -223,8 +236,9 @@ def run_ucs(
             values = measure_ucs(run.series, ipk, ci_start=ramp_end_index(run))
             impossible = impossible_ucs(values)
             if impossible:
-                result = replace(result, success=False,
-                                 reason=f"impossible measurement: {impossible}")
+                result = replace(
+                    result, success=False, reason=f"impossible measurement: {impossible}"
+                )
             else:
                 values, invalid = drop_impossible_poisson(values)
                 result = replace(result, invalid=invalid, **values)
@@ -235,6 +249,9 @@ def run_ucs(
     log.info(
         "UCS %s: E = %.4g Pa, nu = %.4g, sigma_c = %.4g Pa (%.1f s)",
         "ok" if result.success else f"FAILED ({result.reason})",
-        result.E, result.nu, result.sigma_c, result.wall_time,
+        result.E,
+        result.nu,
+        result.sigma_c,
+        result.wall_time,
     )
     return finish(result, comm)

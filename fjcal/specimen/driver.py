@@ -84,8 +84,11 @@ def _mechanics(
     np.add.at(applied, pairs[:, 0], f)
     np.add.at(applied, pairs[:, 1], f)
     stiff = float(np.sum(kn * (r[pairs[:, 0]] + r[pairs[:, 1]]) * d))
-    ratio = float(np.max(overlap / (2.0 * np.minimum(r[pairs[:, 0]], r[pairs[:, 1]])))) \
-        if len(pairs) else 0.0
+    ratio = (
+        float(np.max(overlap / (2.0 * np.minimum(r[pairs[:, 0]], r[pairs[:, 1]]))))
+        if len(pairs)
+        else 0.0
+    )
 
     # walls: overlap = R - distance from the centre to the wall plane
     wall_force = np.zeros((n, 2))

@@ -242,8 +242,10 @@ def write_data_file(
     """
     n = len(r)
     lines = [
-        (f"{title} (fjcal {__version__}; 2D discs, t = {THICKNESS:g} m; "
-        "density column = 3 rho / (4 r) gives disc masses rho pi r^2 t)"),
+        (
+            f"{title} (fjcal {__version__}; 2D discs, t = {THICKNESS:g} m; "
+            "density column = 3 rho / (4 r) gives disc masses rho pi r^2 t)"
+        ),
         "",
         f"{n} atoms",
         "1 atom types",
@@ -261,9 +263,7 @@ def write_data_file(
     dens = (0.75 * density * THICKNESS / np.asarray(r, dtype=float)).tolist()
     xs = np.asarray(x, dtype=float)[:, 0].tolist()
     ys = np.asarray(x, dtype=float)[:, 1].tolist()
-    lines += [
-        f"{k + 1} 0 1 {diam[k]!r} {dens[k]!r} {xs[k]!r} {ys[k]!r} 0.0" for k in range(n)
-    ]
+    lines += [f"{k + 1} 0 1 {diam[k]!r} {dens[k]!r} {xs[k]!r} {ys[k]!r} 0.0" for k in range(n)]
     if joints is not None and joints.n_joints:
         lines += ["", "Bonds", ""]
         lines += [
@@ -314,8 +314,9 @@ def read_data_file(path: Path) -> dict[str, NDArray[Any]]:
                 if len(bonds[-1]) != 4:
                     raise ValueError(f"{len(bonds[-1])} columns, expected 4")
         except ValueError as exc:
-            raise SpecimenError(f"{file}, line {number}: bad {section} line {body[:60]!r}: "
-                                f"{exc}") from None
+            raise SpecimenError(
+                f"{file}, line {number}: bad {section} line {body[:60]!r}: {exc}"
+            ) from None
     a = np.array(atoms, dtype=float).reshape(-1, 8)
     a = a[np.argsort(a[:, 0])]
     r = 0.5 * a[:, 3]
@@ -362,8 +363,9 @@ def specimen_from_info(directory: Path, info: Mapping[str, Any]) -> Specimen:
             info=MappingProxyType(dict(info)),
         )
     except (KeyError, TypeError, ValueError) as exc:
-        raise SpecimenError(f"{directory / SPECIMEN_FILE}: malformed specimen description: "
-                            f"{exc!r}") from exc
+        raise SpecimenError(
+            f"{directory / SPECIMEN_FILE}: malformed specimen description: {exc!r}"
+        ) from exc
 
 
 def load_specimen(directory: Path) -> Specimen:
@@ -381,8 +383,10 @@ def load_specimen(directory: Path) -> Specimen:
         raise SpecimenFileError(f"{folder}: specimen directory not found")
     meta = folder / SPECIMEN_FILE
     if not meta.is_file():
-        raise SpecimenFileError(f"{meta}: {SPECIMEN_FILE} not found (is {folder} a specimen "
-                                "directory written by fjcal pack?)")
+        raise SpecimenFileError(
+            f"{meta}: {SPECIMEN_FILE} not found (is {folder} a specimen "
+            "directory written by fjcal pack?)"
+        )
     try:
         info = json.loads(meta.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:

@@ -113,7 +113,8 @@ def install_joints(
         if g_i < 0.0:
             log.warning(
                 "installation gap g_i = %.3g m < 0: B_CN = %g leaves some touching pairs unjoined",
-                g_i, packing.bcn,
+                g_i,
+                packing.bcn,
             )
     order = np.lexsort((pairs[:, 1], pairs[:, 0])) if len(pairs) else np.zeros(0, int)
     pairs, gaps = pairs[order], gaps[order]
@@ -125,5 +126,5 @@ def install_joints(
     types = np.full(m, BOND_SLIT, dtype=np.int64)
     perm = rng.permutation(m)
     types[perm[:n_bonded]] = BOND_BONDED
-    types[perm[n_bonded:n_bonded + n_gapped]] = BOND_GAPPED
+    types[perm[n_bonded : n_bonded + n_gapped]] = BOND_GAPPED
     return JointSet(pairs=pairs, types=types, gaps=gaps, installation_gap=float(g_i))

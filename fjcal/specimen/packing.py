@@ -206,7 +206,10 @@ def _equilibrate(
 
 
 def _next_log_scale(
-    history: list[tuple[float, float]], mech: _Mechanics, sigma0: float, area: float,
+    history: list[tuple[float, float]],
+    mech: _Mechanics,
+    sigma0: float,
+    area: float,
     growth: float = _UNLOADED_GROWTH,
 ) -> tuple[float, str]:
     """Next cumulative ln(radius scale): safeguarded secant / Newton (FISHTank) / growth.
@@ -299,8 +302,9 @@ def _same_arrangement(
     return points[start:]
 
 
-def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.float64]],
-                 work: Path) -> _PackResult:
+def _grain_scale(
+    packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.float64]], work: Path
+) -> _PackResult:
     """Steps 2-3 of the procedure (calm, equilibrate, grain-scaling loop) in LAMMPS."""
     walls = Walls(0.0, packing.width, 0.0, packing.height)
     x0, r0 = cloud
@@ -308,8 +312,9 @@ def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.
     wall_kn = 2.0 * packing.pack_modulus * THICKNESS
     sigma0 = packing.sigma0
     area = walls.width * walls.height
-    cloud_file = write_data_file(work / "cloud.data", x0, r0, packing.density, _box(walls),
-                                 title="fjcal grain cloud")
+    cloud_file = write_data_file(
+        work / "cloud.data", x0, r0, packing.density, _box(walls), title="fjcal grain cloud"
+    )
     first = _mechanics(x0, r0, kn, wall_kn, walls)
     dt = _packing_timestep(r0, packing.density, kn, wall_kn, first.pairs)
     deck = _render(
@@ -331,8 +336,12 @@ def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.
             return _mechanics(x, r, kn, wall_kn, walls)
 
         # 2a. calm until the overlaps are moderate
-        log.info("packing: %d grains, dt = %.3g s; calming (max overlap ratio %.3g)",
-                 len(r0), dt, first.max_overlap_ratio)
+        log.info(
+            "packing: %d grains, dt = %.3g s; calming (max overlap ratio %.3g)",
+            len(r0),
+            dt,
+            first.max_overlap_ratio,
+        )
         mech = first
         while mech.max_overlap_ratio > _OVERLAP_RATIO_LIMIT:
             for _ in range(_CALM_CHECK_EVERY // _CALM_EVERY):
@@ -345,23 +354,35 @@ def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.
                     f"{_OVERLAP_RATIO_LIMIT} after {run.steps} steps"
                 )
         ids, x, r = run.state()
-        outside = (x[:, 0] < walls.xlo) | (x[:, 0] > walls.xhi) | (x[:, 1] < walls.ylo) | (
-            x[:, 1] > walls.yhi)
+        outside = (
+            (x[:, 0] < walls.xlo)
+            | (x[:, 0] > walls.xhi)
+            | (x[:, 1] < walls.ylo)
+            | (x[:, 1] > walls.yhi)
+        )
         n_deleted = int(outside.sum())
         if n_deleted:
             log.warning("packing: deleted %d grains whose centres left the vessel", n_deleted)
             run.delete(ids[outside])
-        log.info("packing: calm after %d steps (max overlap ratio %.3g)", run.steps,
-                 mech.max_overlap_ratio)
+        log.info(
+            "packing: calm after %d steps (max overlap ratio %.3g)",
+            run.steps,
+            mech.max_overlap_ratio,
+        )
 
         # 2b. cycle until the pack has unloaded or is in equilibrium
         mech, ok = _equilibrate(
-            run, measure,
+            run,
+            measure,
             lambda m: m.aratio <= _ARATIO_LIMIT or m.sigma_m <= _NEAR_ZERO * sigma0,
             _EQ_STEP_LIMIT,
         )
-        log.info("packing: isotropic state sigma_m = %.4g Pa, aratio = %.3g (%d steps)",
-                 mech.sigma_m, mech.aratio, run.steps)
+        log.info(
+            "packing: isotropic state sigma_m = %.4g Pa, aratio = %.3g (%d steps)",
+            mech.sigma_m,
+            mech.aratio,
+            run.steps,
+        )
 
         # 3. grain-scaling loop; it shrinks a tight pack (FISHTank _mpPackGrainScale)
         if mech.sigma_m <= _NEAR_ZERO * sigma0:
@@ -398,7 +419,8 @@ def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.
                     run.timestep(dt)
                 run.run(_PROPAGATE_STEPS, setup=True)
             mech, ok = _equilibrate(
-                run, measure,
+                run,
+                measure,
                 lambda m: m.aratio <= _ARATIO_LIMIT or m.sigma_m <= _NEAR_ZERO * sigma0,
                 _EQ_STEP_LIMIT,
             )
@@ -414,18 +436,24 @@ def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.
             else:
                 slope = mech.stiffness_sum / (2.0 * area)
                 slope_bound, growth = max(slope_bound, slope), sigma0 / slope
-                kept = _same_arrangement([*points, (c, mech.sigma_m)], slope_bound,
-                                         packing.sigma0_tol * sigma0)
-                dropped = points[:len(points) + 1 - len(kept)]
+                kept = _same_arrangement(
+                    [*points, (c, mech.sigma_m)], slope_bound, packing.sigma0_tol * sigma0
+                )
+                dropped = points[: len(points) + 1 - len(kept)]
                 rearrangements += any(si > _NEAR_ZERO * sigma0 for _, si in dropped)
                 points = kept
             step_limits = 0 if ok else step_limits + 1
             log.info(
                 "grain scaling %2d (%s): radius scale %.6f, sigma_m = %.6g Pa (%+.2f %%), "
                 "aratio = %.2e%s, %d steps",
-                iterations, how, math.exp(c), mech.sigma_m,
-                100.0 * (mech.sigma_m / sigma0 - 1.0), mech.aratio,
-                " (came apart)" if unloaded else "" if ok else " (step limit)", run.steps,
+                iterations,
+                how,
+                math.exp(c),
+                mech.sigma_m,
+                100.0 * (mech.sigma_m / sigma0 - 1.0),
+                mech.aratio,
+                " (came apart)" if unloaded else "" if ok else " (step limit)",
+                run.steps,
             )
             if rearrangements >= _MAX_REARRANGEMENTS or step_limits >= _MAX_STEP_LIMITS:
                 raise _hopeless_error(packing, mech, rearrangements, step_limits, iterations)
@@ -447,7 +475,11 @@ def _grain_scale(packing: Packing, cloud: tuple[NDArray[np.float64], NDArray[np.
 
 
 def pack(
-    packing: Packing, out_dir: Path, *, seed: int, micro: Micro | None = None,
+    packing: Packing,
+    out_dir: Path,
+    *,
+    seed: int,
+    micro: Micro | None = None,
     max_particles: int = MAX_PARTICLES,
 ) -> Specimen:
     """Pack a specimen by grain scaling, install its flat joints and save both states.
@@ -486,8 +518,11 @@ def pack(
     """
     _check_inputs(packing, seed)
     estimate = check_packing_size(packing, max_particles)
-    log.info("packing: about %d discs expected (about %.0f MB of memory)",
-             estimate.n_particles, estimate.memory / 1e6)
+    log.info(
+        "packing: about %d discs expected (about %.0f MB of memory)",
+        estimate.n_particles,
+        estimate.memory / 1e6,
+    )
     start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -508,7 +543,13 @@ def pack(
         log.info(
             "installation: %d discs, %d joints (%.3f per disc), B_CN = %.4f (target %s), "
             "g_i/D_avg = %.4f, porosity = %.4f",
-            n, joints.n_joints, joint_coordination, bcn, packing.bcn, gap_ratio_used, porosity,
+            n,
+            joints.n_joints,
+            joint_coordination,
+            bcn,
+            packing.bcn,
+            gap_ratio_used,
+            porosity,
         )
 
         relax_info: dict[str, Any] | None = None
@@ -520,16 +561,23 @@ def pack(
         else:
             note = "relaxed with the flat joints active (vessel state in the walls, free state "
             note += "after removing them)"
-            x_vessel, x_free, relax_info = _relax(x, r, joints, packing, micro, work,
-                                                   seed=seed)
+            x_vessel, x_free, relax_info = _relax(x, r, joints, packing, micro, work, seed=seed)
         if relax_info is None:
             x_vessel = x_free = x
 
     box = _box(walls)
-    write_data_file(out / VESSEL_FILE, x_vessel, r, packing.density, box, joints,
-                    title="fjcal specimen, vessel state")
-    write_data_file(out / FREE_FILE, x_free, r, packing.density, box, joints,
-                    title="fjcal specimen, free state")
+    write_data_file(
+        out / VESSEL_FILE,
+        x_vessel,
+        r,
+        packing.density,
+        box,
+        joints,
+        title="fjcal specimen, vessel state",
+    )
+    write_data_file(
+        out / FREE_FILE, x_free, r, packing.density, box, joints, title="fjcal specimen, free state"
+    )
 
     diam = 2.0 * r
     info: dict[str, Any] = {
@@ -553,8 +601,14 @@ def pack(
         "d_max": float(diam.max()),
         "radius_scale": math.exp(packed.history[-1][0]),
         "walls": walls.to_dict(),
-        "box": {"xlo": box[0][0], "xhi": box[0][1], "ylo": box[1][0], "yhi": box[1][1],
-                "zlo": box[2][0], "zhi": box[2][1]},
+        "box": {
+            "xlo": box[0][0],
+            "xhi": box[0][1],
+            "ylo": box[1][0],
+            "yhi": box[1][1],
+            "zlo": box[2][0],
+            "zhi": box[2][1],
+        },
         "thickness": THICKNESS,
         "packing": packing.to_dict(),
         "sigma_m": packed.mech.sigma_m,

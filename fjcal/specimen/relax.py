@@ -50,21 +50,33 @@ _RELAX_RATIO_LIMIT = 8e-3  # mean unbalanced force / (sigma0 D_avg t)
 
 
 def _relax_timestep(
-    x: NDArray[np.float64], r: NDArray[np.float64], mass: NDArray[np.float64],
-    joints: JointSet, micro: Micro, packing: Packing, pairs: NDArray[np.int64],
+    x: NDArray[np.float64],
+    r: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    joints: JointSet,
+    micro: Micro,
+    packing: Packing,
+    pairs: NDArray[np.int64],
 ) -> float:
     """0.2 x t_crit of the joints, the unjoined contacts (linear, E* t) and a wall per disc."""
     kn_lin = micro.emod * THICKNESS
-    k: BodyStiffness = flatjoint_stiffness(r, joints.pairs, micro.emod, micro.kratio,
-                                           packing.rmul, positions=x)
+    k: BodyStiffness = flatjoint_stiffness(
+        r, joints.pairs, micro.emod, micro.kratio, packing.rmul, positions=x
+    )
     k = k + linear_stiffness(r, pairs, kn_lin, kn_lin / micro.kratio, positions=x)
     k = k + wall_stiffness(len(r), 2.0 * micro.emod * THICKNESS)
     return _TIMESTEP_FACTOR * timestep_limits(r, mass, k).critical
 
 
 def _relax(
-    x: NDArray[np.float64], r: NDArray[np.float64], joints: JointSet, packing: Packing,
-    micro: Micro, work: Path, *, seed: int,
+    x: NDArray[np.float64],
+    r: NDArray[np.float64],
+    joints: JointSet,
+    packing: Packing,
+    micro: Micro,
+    work: Path,
+    *,
+    seed: int,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, Any]]:
     """Relax with the joints active: in the vessel, then with the walls removed.
 
@@ -73,14 +85,22 @@ def _relax(
     """
     walls = Walls(0.0, packing.width, 0.0, packing.height)
     mass = packing.density * math.pi * r**2 * THICKNESS
-    installed = write_data_file(work / "installed.data", x, r, packing.density, _box(walls),
-                                joints, title="fjcal installed specimen")
+    installed = write_data_file(
+        work / "installed.data",
+        x,
+        r,
+        packing.density,
+        _box(walls),
+        joints,
+        title="fjcal installed specimen",
+    )
     kn_lin = micro.emod * THICKNESS
     wall_kn = 2.0 * micro.emod * THICKNESS
     contacts = _mechanics(x, r, kn_lin, wall_kn, walls).pairs
     joined = {(int(i), int(j)) for i, j in joints.pairs}
-    unjoined = np.array([p for p in contacts.tolist() if tuple(p) not in joined],
-                        dtype=np.int64).reshape(-1, 2)
+    unjoined = np.array(
+        [p for p in contacts.tolist() if tuple(p) not in joined], dtype=np.int64
+    ).reshape(-1, 2)
     dt = _relax_timestep(x, r, mass, joints, micro, packing, unjoined)
     deck = _render(
         joints=True,
@@ -114,8 +134,13 @@ def _relax(
                 if done >= _RELAX_MIN_STEPS and ratio <= _RELAX_RATIO_LIMIT:
                     break
                 if done >= _RELAX_STEP_LIMIT:
-                    log.warning("relaxation (%s): force ratio %.3g > %g after %d steps",
-                                label, ratio, _RELAX_RATIO_LIMIT, done)
+                    log.warning(
+                        "relaxation (%s): force ratio %.3g > %g after %d steps",
+                        label,
+                        ratio,
+                        _RELAX_RATIO_LIMIT,
+                        done,
+                    )
                     break
             _, xs, _ = run.state()
             log.info("relaxation (%s): force ratio %.3g after %d steps", label, ratio, done)
@@ -125,6 +150,10 @@ def _relax(
         for spec in _wall_specs(walls):
             run.unfix(spec["name"])
         x_free, ratio_f, steps_f = settle("free")
-    info.update({"vessel": {"force_ratio": ratio_v, "steps": steps_v},
-                 "free": {"force_ratio": ratio_f, "steps": steps_f}})
+    info.update(
+        {
+            "vessel": {"force_ratio": ratio_v, "steps": steps_v},
+            "free": {"force_ratio": ratio_f, "steps": steps_f},
+        }
+    )
     return x_vessel, x_free, info

@@ -55,8 +55,12 @@ def _discs_per_resolution_squared(packing: Packing) -> float:
     # E[D^2] of diameters uniform in [D_min, D_max], D_min = 2 D_avg/(1 + rho), D_max = rho D_min
     mean_d2_per_davg2 = 4.0 * (1.0 + rho + rho * rho) / (3.0 * (1.0 + rho) ** 2)
     side = min(packing.width, packing.height)
-    return ((1.0 - packing.cloud_porosity) * packing.width * packing.height
-            / (0.25 * math.pi * mean_d2_per_davg2 * side * side))
+    return (
+        (1.0 - packing.cloud_porosity)
+        * packing.width
+        * packing.height
+        / (0.25 * math.pi * mean_d2_per_davg2 * side * side)
+    )
 
 
 def estimate_packing(packing: Packing) -> PackingEstimate:
@@ -76,8 +80,9 @@ def check_packing_size(packing: Packing, max_particles: int = MAX_PARTICLES) -> 
     """
     estimate = estimate_packing(packing)
     if estimate.n_particles > max_particles:
-        r_max = max(0, math.floor(math.sqrt(max_particles / _discs_per_resolution_squared(
-            packing))))
+        r_max = max(
+            0, math.floor(math.sqrt(max_particles / _discs_per_resolution_squared(packing)))
+        )
         raise PackingInputError(
             f"packing.resolution = {packing.resolution!r}: about {estimate.n_particles:.3g} "
             f"discs in the {packing.width:g} m x {packing.height:g} m vessel (about "
