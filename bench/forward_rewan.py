@@ -32,7 +32,6 @@ import argparse
 import json
 import logging
 import math
-import os
 import statistics
 import sys
 import time
@@ -190,9 +189,7 @@ def _check_settings(out: Path, settings: Mapping[str, Any]) -> None:
     if path.is_file():
         before = json.loads(path.read_text())
         same = {k: before.get(k) == v for k, v in settings.items()}
-        grown = all(
-            same[k] for k in same if k not in ("seeds", "readings", "rate_check", "tests")
-        )
+        grown = all(same[k] for k in same if k not in ("seeds", "readings", "rate_check", "tests"))
         if not grown:
             diff = ", ".join(
                 f"{k}: {before.get(k)!r} there, {settings[k]!r} now"
@@ -238,8 +235,9 @@ def _tests(args: argparse.Namespace) -> tuple[str, ...]:
     allowed = ("ucs", "tension", "triaxial")
     bad = [t for t in wanted if t not in allowed]
     if bad or not wanted:
-        raise CaseError(f"--tests = {args.tests!r}: must be a comma-separated subset of "
-                        f"{', '.join(allowed)}")
+        raise CaseError(
+            f"--tests = {args.tests!r}: must be a comma-separated subset of {', '.join(allowed)}"
+        )
     return tuple(t for t in allowed if t in wanted)
 
 
@@ -281,7 +279,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _Pack(c.packing, run_dir(lam, k) / "specimen", c.seed, c.micro)
         for (lam, k), c in cases.items()
     ]
-    infos = dict(zip(cases, executor.map(_run, packs)))
+    infos = dict(zip(cases, executor.map(_run, packs), strict=True))
     records: dict[str, list[dict[str, Any]]] = {}
     summary: dict[str, dict[str, dict[str, float]]] = {}
     report: dict[str, Any] = {"settings": settings, "table4": TABLE4, "ranks": executor.size}
@@ -362,7 +360,7 @@ def _half_rate(
     where = directory / "half-rate"
     if executor.is_root and not (where / "specimen").exists():
         where.mkdir(parents=True, exist_ok=True)
-        os.symlink(directory / "specimen", where / "specimen")  # the same specimen
+        (where / "specimen").symlink_to(directory / "specimen")  # the same specimen
     executor.barrier()
     lab = LammpsLab(half, where, executor=executor, resume=True)
     lab.prepare()

@@ -78,7 +78,7 @@ def parabola_test(n: int = 150_001):
     s = e0_mod * e - b * e * e
     nu, c = 0.2, 20.0
     lat = -(nu * e + c * e * e)
-    return e, s, lat, dict(E0=e0_mod, b=b, pk=pk, e_p=e_p, h=h, nu=nu, c=c)
+    return e, s, lat, {"E0": e0_mod, "b": b, "pk": pk, "e_p": e_p, "h": h, "nu": nu, "c": c}
 
 
 def strain_at_fraction(q: float, e_p: float) -> float:
@@ -148,7 +148,7 @@ def test_parabola_secant_average_tangent() -> None:
 
 
 def test_elastic_input_errors() -> None:
-    e, s, lat, _, _ = bilinear_test()
+    e, s, _lat, _, _ = bilinear_test()
     with pytest.raises(m.MeasureError, match="compression-positive"):
         m.secant_modulus(-e, -s)
     with pytest.raises(m.MeasureError, match="equal lengths"):
@@ -269,12 +269,36 @@ def test_crack_initiation_lsr_bilinear() -> None:
 
 ORACLES = [
     # sigma_ci, m_i, sigma3, sigma1 (table, 2 dp), phi' , c' (Hoek 2002), phi, c (LSQ MC)
-    (200.0, 28.9, [0, 10, 20, 30, 40, 50], [200.00, 322.73, 414.46, 491.95, 560.77, 623.59],
-     53.25, 34.67, 51.74, 39.50),
-    (50.0, 17.0, [0, 2.5, 5, 7.5, 10, 12.5], [50.00, 70.51, 87.16, 101.71, 114.88, 127.06],
-     48.41, 9.11, 45.89, 10.90),
-    (100.0, 9.0, [0, 5, 10, 15, 20, 25], [100.00, 125.42, 147.84, 168.30, 187.33, 205.28],
-     41.78, 20.69, 37.91, 25.26),
+    (
+        200.0,
+        28.9,
+        [0, 10, 20, 30, 40, 50],
+        [200.00, 322.73, 414.46, 491.95, 560.77, 623.59],
+        53.25,
+        34.67,
+        51.74,
+        39.50,
+    ),
+    (
+        50.0,
+        17.0,
+        [0, 2.5, 5, 7.5, 10, 12.5],
+        [50.00, 70.51, 87.16, 101.71, 114.88, 127.06],
+        48.41,
+        9.11,
+        45.89,
+        10.90,
+    ),
+    (
+        100.0,
+        9.0,
+        [0, 5, 10, 15, 20, 25],
+        [100.00, 125.42, 147.84, 168.30, 187.33, 205.28],
+        41.78,
+        20.69,
+        37.91,
+        25.26,
+    ),
 ]
 
 
@@ -283,7 +307,7 @@ def hb_exact(s3: np.ndarray, sci: float, mi: float) -> np.ndarray:
     return s3 + sci * np.sqrt(mi * s3 / sci + 1.0)
 
 
-@pytest.mark.parametrize("sci, mi, s3, s1_table, phi_h, c_h, phi_l, c_l", ORACLES)
+@pytest.mark.parametrize(("sci", "mi", "s3", "s1_table", "phi_h", "c_h", "phi_l", "c_l"), ORACLES)
 def test_hoek_brown_and_mc_oracles(sci, mi, s3, s1_table, phi_h, c_h, phi_l, c_l) -> None:
     s3 = np.asarray(s3, dtype=float)
     s1 = hb_exact(s3, sci, mi)
@@ -361,9 +385,11 @@ def test_hoek_brown_least_squares_when_the_regression_intercept_is_not_positive(
     assert intercept < 0.0 < slope
     fit = m.hoek_brown_fit(s3, s1)
     assert fit.method == "least_squares" and fit.sigma_ci > 0.0 and fit.m_i > 0.0
+
     # it is the least-squares envelope: no nearby (sigma_ci, m_i) has smaller sigma1 residuals
     def sse(ci: float, mi: float) -> float:
         return float(np.sum((m.hoek_brown_sigma1(s3, ci, mi) - s1) ** 2))
+
     best = sse(fit.sigma_ci, fit.m_i)
     for dc, dm in itertools.product((0.99, 1.0, 1.01), repeat=2):
         assert sse(fit.sigma_ci * dc, fit.m_i * dm) >= best * (1.0 - 1e-9)

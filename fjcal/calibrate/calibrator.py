@@ -263,8 +263,11 @@ class Calibrator:
                 solver.tell(x, error, se=self.relative_se(ev, spec.macro_name, target))
             elif ev.success:  # the tests ran, the property is not measurable at this point
                 error = math.nan
-                solver.reject(x, f"the tests ran but gave no valid {spec.macro_name} (e.g. a "
-                              "value outside its physical range, dropped as impossible)")
+                solver.reject(
+                    x,
+                    f"the tests ran but gave no valid {spec.macro_name} (e.g. a "
+                    "value outside its physical range, dropped as impossible)",
+                )
             else:
                 error = math.nan
                 solver.fail(x, ev.reason or f"no {spec.macro_name} in the results")

@@ -23,12 +23,13 @@ Files in the run directory ``RUN``:
 Resume. Evaluations are keyed by a stable hash of the micro-properties (rounded to 12
 significant digits), the tests requested and the packings' seeds (:func:`evaluation_key`,
 :func:`seed_key`); every test result on every packing is also keyed on its own, so a test already
-run at the same micro-properties on the same packing is never run twice. With ``resume=True`` the calibration replays from the start: an evaluation whose
-(``eval``, ``key``) is in the record is taken from it, whether it succeeded or failed (a resumed
-run takes the decisions the killed one took); otherwise each requested test is looked up in the
-cache and only the missing ones go to the lab. A failed test is never served from the per-test
-cache (another evaluation at the same micro-properties runs it again). A truncated or corrupt last line (a kill in the middle
-of a write) is dropped with a warning and the files are rewritten without it.
+run at the same micro-properties on the same packing is never run twice. With ``resume=True``
+the calibration replays from the start: an evaluation whose (``eval``, ``key``) is in the record
+is taken from it, whether it succeeded or failed (a resumed run takes the decisions the killed
+one took); otherwise each requested test is looked up in the cache and only the missing ones go
+to the lab. A failed test is never served from the per-test cache (another evaluation at the
+same micro-properties runs it again). A truncated or corrupt last line (a kill in the middle of
+a write) is dropped with a warning and the files are rewritten without it.
 """
 
 from __future__ import annotations
@@ -70,13 +71,32 @@ _MICRO_COLUMNS = ("emod", "kratio", "ten", "coh", "fa", "fric", "strength_cov")
 _MACRO_COLUMNS = ("E", "nu", "sigma_t", "sigma_c", "ratio", "phi", "m_i", "sigma_ci", "sigma_cd")
 _ERROR_COLUMNS = ("E", "nu", "sigma_t", "sigma_c", "ratio", "phi")
 CSV_FIELDS: tuple[str, ...] = (
-    "eval", "pass", "stage", "pair", "iteration", "tests", "cached", "success", "reason",
-    "micro_name", "micro_value", "R", "macro_name", "macro_value", "target", "error",
+    "eval",
+    "pass",
+    "stage",
+    "pair",
+    "iteration",
+    "tests",
+    "cached",
+    "success",
+    "reason",
+    "micro_name",
+    "micro_value",
+    "R",
+    "macro_name",
+    "macro_value",
+    "target",
+    "error",
     *(f"micro.{k}" for k in _MICRO_COLUMNS),
     *(f"macro.{k}" for k in _MACRO_COLUMNS),
     *(f"error.{k}" for k in _ERROR_COLUMNS),
-    "run_dir", "wall_time", "timestamp", "key",
-    "level", "seeds", *(f"se.{k}" for k in _ERROR_COLUMNS),
+    "run_dir",
+    "wall_time",
+    "timestamp",
+    "key",
+    "level",
+    "seeds",
+    *(f"se.{k}" for k in _ERROR_COLUMNS),
 )
 """Columns of ``record.csv`` (fixed, so the file can be appended to)."""
 
@@ -165,7 +185,7 @@ def write_json_atomic(path: str | Path, data: Mapping[str, Any]) -> Path:
     file = Path(path)
     tmp = file.with_name(file.name + ".tmp")
     _fsync_write(tmp, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n", "w")
-    os.replace(tmp, file)
+    tmp.replace(file)
     return file
 
 
@@ -176,8 +196,11 @@ def _flat(entry: Mapping[str, Any]) -> dict[str, Any]:
     ses = entry.get("standard_errors") or {}
     for col in _ERROR_COLUMNS:
         row[f"se.{col}"] = ses.get(col)
-    for group, cols in (("micro", _MICRO_COLUMNS), ("macro", _MACRO_COLUMNS),
-                        ("errors", _ERROR_COLUMNS)):
+    for group, cols in (
+        ("micro", _MICRO_COLUMNS),
+        ("macro", _MACRO_COLUMNS),
+        ("errors", _ERROR_COLUMNS),
+    ):
         values = entry.get(group) or {}
         prefix = "error" if group == "errors" else group
         for col in cols:
@@ -219,7 +242,11 @@ class CalibrationRecord:
     """
 
     def __init__(
-        self, run_dir: str | Path, *, resume: bool = False, write: bool = True,
+        self,
+        run_dir: str | Path,
+        *,
+        resume: bool = False,
+        write: bool = True,
         name: str = "record",
     ) -> None:
         self.run_dir = Path(run_dir)
@@ -237,9 +264,7 @@ class CalibrationRecord:
                 self._index(entry)
             if write:
                 self._rewrite_if_needed()
-            logger.info(
-                "resuming from %s: %d recorded evaluations", self.path, len(self.entries)
-            )
+            logger.info("resuming from %s: %d recorded evaluations", self.path, len(self.entries))
         elif self.path.exists() and self.path.stat().st_size > 0:
             raise RecordError(
                 f"{self.path}: a calibration record already exists; resume it (resume=True, "
@@ -261,15 +286,16 @@ class CalibrationRecord:
     def _rewrite_if_needed(self) -> None:
         """Rewrite both files from the valid entries when the files are not clean."""
         text = "".join(json.dumps(e, default=str) + "\n" for e in self.entries)
-        current = self.path.read_text(encoding="utf-8", errors="replace") if self.path.exists() \
-            else None
+        current = (
+            self.path.read_text(encoding="utf-8", errors="replace") if self.path.exists() else None
+        )
         if current != text:
             tmp = self.path.with_name(self.path.name + ".tmp")
             _fsync_write(tmp, text, "w")
-            os.replace(tmp, self.path)
+            tmp.replace(self.path)
         tmp = self.csv_path.with_name(self.csv_path.name + ".tmp")
         _fsync_write(tmp, _csv_text(self.entries, header=True), "w")
-        os.replace(tmp, self.csv_path)
+        tmp.replace(self.csv_path)
 
     def replay(self, index: int, key: str) -> dict[str, Any] | None:
         """The recorded line (successful or failed) of evaluation ``index`` with ``key``."""

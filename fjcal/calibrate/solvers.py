@@ -404,12 +404,15 @@ class RootSolver:
 
         The range's bound on that side of the best point moves to ``x``, and from now on a
         step to ``x`` or beyond becomes the point halfway (in ln x) from the nearest evaluated
-        point to ``x``, so the search goes on inside the range where the property exists. Without a successful point yet, or after
-        :data:`MAX_REJECTS` rejections in a row, the search stops with flag ``"failed"``; the
-        rejection counts as an evaluation (``max_iterations``).
+        point to ``x``, so the search goes on inside the range where the property exists.
+        Without a successful point yet, or after :data:`MAX_REJECTS` rejections in a row, the
+        search stops with flag ``"failed"``; the rejection counts as an evaluation
+        (``max_iterations``).
         """
-        if self.done or self._asked is None or not math.isclose(
-            float(x), self._asked, rel_tol=1e-9, abs_tol=0.0
+        if (
+            self.done
+            or self._asked is None
+            or not math.isclose(float(x), self._asked, rel_tol=1e-9, abs_tol=0.0)
         ):
             self.tell(x, math.nan, reason=reason)  # raises the usual errors
             return

@@ -19,8 +19,9 @@ from fjcal.specimen.files import PackingInputError
 __all__ = ["MAX_PARTICLES", "PackingEstimate", "check_packing_size", "estimate_packing"]
 
 MAX_PARTICLES = 50_000
-"""Default limit on the discs :func:`~fjcal.specimen.pack` accepts (R = 148 at H/W = 2, n_c = 0.08, 55 times
-the paper's R = 20 specimen); raise it with ``max_particles`` or ``--max-particles``."""
+"""Default limit on the discs :func:`~fjcal.specimen.pack` accepts (R = 148 at H/W = 2,
+n_c = 0.08, 55 times the paper's R = 20 specimen); raise it with ``max_particles`` or
+``--max-particles``."""
 # peak resident memory of a packing ~ base + per disc, fitted to a probe of the fjcal pack
 # steps (cloud, packing LAMMPS, joints, relaxation LAMMPS with flat joints, nr = 2; 200 steps
 # each) at R = 20, 40, 80, 160: 904-57 818 discs, 133, 144, 205, 489 MB; whole fjcal pack runs
@@ -37,7 +38,8 @@ class PackingEstimate:
     ----------
     n_particles
         Discs of the cloud, ``(1 - n_c) W H / (pi E[D^2] / 4)`` with the uniform diameters of
-        Eqs 1-3 (the count :func:`~fjcal.specimen.pack` draws, to within sampling; calming deletes a few).
+        Eqs 1-3 (the count :func:`~fjcal.specimen.pack` draws, to within sampling; calming
+        deletes a few).
     memory
         Peak memory of ``fjcal pack`` for that count, bytes (a linear fit of measured runs;
         the lab tests of the specimen need about as much).
@@ -53,8 +55,12 @@ def _discs_per_resolution_squared(packing: Packing) -> float:
     # E[D^2] of diameters uniform in [D_min, D_max], D_min = 2 D_avg/(1 + rho), D_max = rho D_min
     mean_d2_per_davg2 = 4.0 * (1.0 + rho + rho * rho) / (3.0 * (1.0 + rho) ** 2)
     side = min(packing.width, packing.height)
-    return ((1.0 - packing.cloud_porosity) * packing.width * packing.height
-            / (0.25 * math.pi * mean_d2_per_davg2 * side * side))
+    return (
+        (1.0 - packing.cloud_porosity)
+        * packing.width
+        * packing.height
+        / (0.25 * math.pi * mean_d2_per_davg2 * side * side)
+    )
 
 
 def estimate_packing(packing: Packing) -> PackingEstimate:
@@ -74,8 +80,9 @@ def check_packing_size(packing: Packing, max_particles: int = MAX_PARTICLES) -> 
     """
     estimate = estimate_packing(packing)
     if estimate.n_particles > max_particles:
-        r_max = max(0, math.floor(math.sqrt(max_particles / _discs_per_resolution_squared(
-            packing))))
+        r_max = max(
+            0, math.floor(math.sqrt(max_particles / _discs_per_resolution_squared(packing)))
+        )
         raise PackingInputError(
             f"packing.resolution = {packing.resolution!r}: about {estimate.n_particles:.3g} "
             f"discs in the {packing.width:g} m x {packing.height:g} m vessel (about "
