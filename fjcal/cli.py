@@ -12,6 +12,11 @@ refused (nothing was run; the ``ValueError`` family: case, micro, specimen, reco
 input errors, a busy or non-empty ``--out``; a missing file), 1 for a run that did not reach
 its goal or failed (LAMMPS errors, packing failures, out of memory, I/O errors while running).
 No traceback unless ``--verbose``.
+
+Size: about 840 lines, over the house's ~500: one argparse parser (every flag with its unit
+and range), the one-line error contract and thin commands that only glue the package together
+(no physics, no solver code). A split per command would scatter the one parser and the shared
+claim, case and advisory helpers; if it grows, the next cut is one module per command.
 """
 
 from __future__ import annotations

@@ -14,6 +14,10 @@ the report of a finished (or interrupted) run directory from its files alone.
 * ``calibration-record.png``: the error of each pair at each evaluation with the tolerance band
   (like the paper's Fig. 9).
 * Damage evolution: ``sigma_ci/sigma_c`` and ``sigma_cd/sigma_c`` from a UCS result.
+
+Size: about 600 lines, over the house's ~500: one job, the report's text (Tables 4 and 5,
+the levels, the verification, the record, the final UCS that feeds it); the figures are in
+:mod:`fjcal.plots`.
 """
 
 from __future__ import annotations

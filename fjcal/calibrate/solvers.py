@@ -87,6 +87,10 @@ noise of the mean can resolve).
 The method names are :data:`fjcal.config.CALIBRATION_METHODS` (the case schema's list, re-exported
 here as :data:`METHODS`), and the default ``tol`` and ``max_iterations`` are those of
 :class:`fjcal.config.CalibrationSettings`, where the calibration's tolerance range is checked.
+
+Size: about 590 lines, over the house's ~500, of which about 220 are docstrings (each
+rule's equations, the noise and rejection rules); the search state is in
+:mod:`fjcal.calibrate.bracket` and the step rules in :mod:`fjcal.calibrate.rules`.
 """
 
 from __future__ import annotations

@@ -4,6 +4,9 @@ One stage is one deck (:func:`run_triaxial_stage`, parameters :class:`TriaxialPa
 confining stress, the platen stress while confining, the lateral wall travel limit): pure in the
 sense that its result depends only on its inputs, so :func:`run_triaxial` can hand the stages to
 any ``map`` (an :class:`fjcal.parallel.Executor`) and get the same results in the same order.
+
+Size: about 510 lines: one test, its stage deck, its measurement, the series over an
+executor and the Hoek-Brown / Mohr-Coulomb fit of the series.
 """
 
 from __future__ import annotations

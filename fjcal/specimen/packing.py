@@ -42,6 +42,11 @@ atom sorting off (:mod:`fjcal.specimen.driver`), and the files carry no timestam
 
 Size: :func:`pack` first estimates the disc count and memory and refuses more than
 ``max_particles`` discs (:mod:`fjcal.specimen.size`).
+
+Size: about 640 lines, over the house's ~500: grain scaling is one procedure whose steps
+(cloud, calm, isotropic state, scaling iterations, installation) share one running LAMMPS and
+its state; the deck text is in ``inputs/templates``, the relaxation in
+:mod:`fjcal.specimen.relax`, the joints in :mod:`fjcal.specimen.joints`.
 """
 
 from __future__ import annotations
