@@ -13,6 +13,7 @@ import json
 import logging
 import math
 import random
+from dataclasses import replace
 
 import pytest
 from stub_lab import SyntheticRock, comparable, make_case
@@ -463,3 +464,26 @@ def test_resume_mid_level_and_mid_replicates_gives_the_identical_calibration(
         assert "level-1" not in again  # a finished level is read back, its lab never made
     if where == "verification":
         assert summary["lab_calls_this_run"] == 0
+
+
+class _NoNu(SyntheticRock):
+    """The stub with every Poisson's ratio dropped as impossible (the UCS stands on E and
+    sigma_c, as fjcal.lab's UCSResult does)."""
+
+    def run(self, micro, tests, seeds=(7,)):
+        out = super().run(micro, tests, seeds)
+        if "ucs" in out:
+            out["ucs"] = [replace(r, nu=math.nan) for r in out["ucs"]]
+        return out
+
+
+def test_a_dropped_nu_does_not_skip_the_held_out_packings(tmp_path):
+    """nu dropped at the reported micro-properties (its test stood): the held-out packings are
+    still run (they may measure it) and every other property is verified; a failed test, by
+    contrast, skips them (test_verification_off_and_skipped)."""
+    rock = _NoNu()
+    result = calibrate(make_case(verify_replicates=2), rock, tmp_path, method="secant")
+    assert result.flag == "failed" and "nu" in result.message
+    assert rock.seeds_seen[-1] == (1007, 1008)
+    assert result.verification["nu"]["n"] == 0 and result.verification["nu"]["mean"] is None
+    assert result.verification["E"]["n"] == 2 and result.verification["sigma_t"]["n"] == 2

@@ -59,6 +59,9 @@ __all__ = [
     "read_finished",
 ]
 
+_DROPPABLE: tuple[str, ...] = ("nu",)
+"""Targets a successful lab test may leave unmeasured (see :func:`_verification`)."""
+
 logger = logging.getLogger("fjcal.calibrate")
 
 CASE_YAML = "case.yaml"
@@ -455,7 +458,10 @@ def _verification(
     seeds = list(level.case.verification_seeds())
     if not seeds:
         return None, None
-    missing = [key for key in ERROR_KEYS if key not in final.errors]
+    # nu is the one target a successful test can leave out (an impossible value is dropped,
+    # the UCS stands: fjcal.lab.results.UCSResult.MACRO_EXTRA); the held-out packings may well
+    # measure it, so only a target whose test failed skips the verification
+    missing = [key for key in ERROR_KEYS if key not in final.errors and key not in _DROPPABLE]
     if missing:
         why = (
             f"the evaluation at the calibrated micro-properties gave no {', '.join(missing)} "
