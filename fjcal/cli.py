@@ -363,13 +363,25 @@ def _claim(args: argparse.Namespace, folder: Path, *, new: bool, executor: Any =
     )
 
 
-def _load_case(path: Path, resolution: int | None, seed: int | None):
+def _load_case(path: Path, resolution: int | None, seed: int | None, *, levels: bool = True):
+    """The case file with ``--resolution`` and ``--seed``; ``levels=False`` (a command that
+    packs or tests one specimen) leaves out ``calibration.levels``, which only a calibration
+    runs and whose last level must be the case's own resolution."""
     from dataclasses import replace
 
     from fjcal.config import load_case
 
     case = load_case(path)
+    if not levels and case.calibration.levels:
+        case = replace(case, calibration=replace(case.calibration, levels=()))
     if resolution is not None:
+        last = case.calibration.levels[-1].resolution if case.calibration.levels else None
+        if last is not None and last != resolution:
+            raise CaseError(
+                f"--resolution = {resolution}: {path} has calibration.levels, whose last level "
+                f"is the case's own resolution ({last}); change the levels in the case file",
+                key="--resolution",
+            )
         case = replace(case, packing=replace(case.packing, resolution=resolution))
     if seed is not None:
         case = replace(case, seed=seed)
@@ -393,7 +405,7 @@ def _max_particles(args: argparse.Namespace) -> int:
 def cmd_pack(args: argparse.Namespace) -> int:
     from fjcal.specimen import pack
 
-    case = _load_case(args.case, args.resolution, args.seed)
+    case = _load_case(args.case, args.resolution, args.seed, levels=False)
     _claim(args, args.out, new=True)  # a refused packing leaves no folder behind (outdir)
     start = time.perf_counter()
     specimen = pack(

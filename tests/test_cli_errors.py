@@ -155,7 +155,21 @@ def files(tmp_path_factory, fake_specimen) -> Path:
     (d / "held").mkdir()
     (d / "exists.yaml").write_text("name: x\n")
     (d / "outdir").mkdir()
+    (d / "levels.yaml").write_text(REWAN.read_text())  # the shipped case, with its levels
     return d
+
+
+REWAN = Path(__file__).resolve().parents[1] / "inputs" / "rewan.yaml"
+
+
+def test_pack_and_test_leave_out_the_levels_of_a_resolution_override() -> None:
+    """`fjcal pack inputs/rewan.yaml --resolution 6` packs at R = 6: the levels (a calibration's
+    business, whose last level must be the case's own resolution) are left out, not an error."""
+    from fjcal.cli import _load_case
+
+    case = _load_case(REWAN, 6, None, levels=False)
+    assert case.packing.resolution == 6 and case.calibration.levels == ()
+    assert len(_load_case(REWAN, None, None).calibration.levels) == 2
 
 
 @dataclass(frozen=True)
@@ -198,6 +212,12 @@ ROWS: list[Row] = [
     Row("pack-gap0-sd", "pack {d}/gap0.yaml --out {o}", 2, "packing.gap0_sd"),
     Row("pack-cloud-porosity", "pack {d}/cloud.yaml --out {o}", 2, "packing.cloud_porosity"),
     Row("pack-fractions", "pack {d}/fractions.yaml --out {o}", 2, "gapped_fraction"),
+    Row(
+        "calibrate-resolution-vs-levels",
+        "calibrate {d}/levels.yaml --resolution 40 --out {o}",
+        2,
+        "--resolution = 40: ",
+    ),
     Row("pack-sigma-t-above-c", "pack {d}/sigma-c-t.yaml --out {o}", 2, "targets.sigma_c"),
     Row("pack-density-g-cm3", "pack {d}/density.yaml --out {o}", 2, "packing.density = 2.65"),
     Row("pack-sigma0-mpa", "pack {d}/sigma0.yaml --out {o}", 2, "packing.sigma0"),
