@@ -8,7 +8,7 @@ Hoek-Brown fit, sigma3 from 0 to ``sigma3_max_ratio`` x the target sigma_c, as t
 does) with the case's micro-properties (Table 5) at the case's rate (the paper's, Eq 4). It
 prints, and writes to ``OUT/table5.json`` and ``OUT/table5.md``, the mean and sample standard
 deviation over the packings of every property beside Table 4: E, nu, |sigma_t|, sigma_c,
-sigma_c/|sigma_t|, phi, m_i, sigma_ci/sigma_c (strain-ratio detector and crack onset) and
+sigma_c/|sigma_t|, phi, m_i, sigma_ci/sigma_c (lateral-strain response and crack onset) and
 sigma_cd/sigma_c. A report, not a test.
 
 The tests run through the calibration's lab (:class:`fjcal.calibrate.lammps_lab.LammpsLab`):
@@ -69,7 +69,7 @@ COLUMNS: tuple[tuple[str, str, float, str], ...] = (
     ("ratio", "sigma_c/abs(sigma_t)", 1.0, ".1f"),
     ("phi", "phi (deg)", 1.0, ".1f"),
     ("m_i", "m_i", 1.0, ".1f"),
-    ("ci_ratio", "sigma_ci/sigma_c (detector)", 1.0, ".2f"),
+    ("ci_ratio", "sigma_ci/sigma_c (LSR)", 1.0, ".2f"),
     ("ci_cracks_ratio", "sigma_ci/sigma_c (crack onset)", 1.0, ".2f"),
     ("cd_ratio", "sigma_cd/sigma_c", 1.0, ".2f"),
 )
