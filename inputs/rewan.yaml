@@ -67,12 +67,13 @@ calibration:
   max_iterations: 12           # per micro-macro pair and pass: fjcal choice
   outer_iterations: 4          # phi_b outer loop passes: fjcal choice (Sect. 4.2, Fig. 8)
   initial_ten: 1.0e6           # Pa, the "arbitrarily low" sigma_b,m for the first c_b/sigma_b pair: Sect. 4.2
-  replicates: 3                # fjcal beyond the paper (which fits one packing): every evaluation runs on the
-                               # same 3 packings (seeds seed, seed + 1, seed + 2) and the mean is calibrated.
-                               # 3 FOR NOW: at R = 20 the packing-to-packing sd is E 1.2-1.5 %, nu 7 %,
-                               # sigma_c 4-5 %, |sigma_t| 1-5 % (README), so a 3-packing mean still has SEs
-                               # (nu ~4 %, sigma_c ~2.6 %) above half the tolerance; the final N comes from the
-                               # packing-scatter study (issue 10)
+  replicates: 7                # fjcal beyond the paper (which fits one packing): every evaluation runs on the
+                               # same 7 packings (seeds seed .. seed + 6) and their mean is calibrated. Why 7: at
+                               # R = 20 the packing-to-packing sd/mean is E 0.9 %, nu 6.6 %, sigma_c 7.5 %,
+                               # |sigma_t| 7.2 % (10 packings, bench/nu_scatter.py, bench/README.md), so the mean
+                               # of N has SE = sd/sqrt(N): N = 7 puts every SE below the 3 % tolerance (N = 3:
+                               # about 4 %, flagged noise-limited). Cost: 7x one packing; spread it over ranks
+                               # (mpiexec -n 7 or more), or run --replicates 3 and quote the standard errors
   verify_replicates: 3         # held-out check at the end: the result on 3 packings never used (seeds
                                # seed + 1000 + j), mean, sd and error of every property: the figures to quote
   levels:                      # coarse to fine, each level from the previous one's result (a cold run at R = 20

@@ -2,7 +2,7 @@
 # The Rewan Sandstone acceptance case (Tsang, Clark & Karlovsek 2023, Tables 3-5) end to end, at
 # the paper's scale: R = 20, the quasi-static step strain 1.1e-8, 3 % tolerance, 5 triaxial stages.
 # inputs/rewan.yaml calibrates coarse to fine by itself (calibration.levels: R = 10 at 1e-7 and 5 %
-# on one packing, then the case on 3 packings) and ends with the held-out check on 3 more packings.
+# on one packing, then the case on 7 packings) and ends with the held-out check on 3 more packings.
 #
 #   bash workflows/rewan_calibration.sh [RUN_DIR] [extra fjcal calibrate options]
 #
