@@ -568,11 +568,14 @@ def _test_inputs(args: argparse.Namespace) -> _TestInputs:
     )
 
 
-def cmd_test(args: argparse.Namespace) -> int:
+def cmd_test(args: argparse.Namespace, executor: Any = None) -> int:
+    """Run one lab test; under ``mpiexec -n N`` one LAMMPS decomposed over the N ranks (the
+    root holds ``--out``, writes the results and draws the plots)."""
     from fjcal import lab
 
     inputs = _test_inputs(args)
-    _claim(args, args.out, new=True)
+    _claim(args, args.out, new=True, executor=executor)
+    root = executor is None or executor.is_root
     log.info(
         "micro-properties from %s; loading settings from %s; seed %d (%s)",
         args.micro,
@@ -603,7 +606,7 @@ def cmd_test(args: argparse.Namespace) -> int:
     )
     summary = {k: v for k, v in result.to_dict().items() if not isinstance(v, (dict, list))}
     log.info("%s: %s", args.test, json.dumps(summary, default=str))
-    if result.run_dir is not None:
+    if result.run_dir is not None and root:
         from fjcal.plots import plot_run
 
         try:
@@ -815,7 +818,7 @@ def _dispatch(args: argparse.Namespace, executor) -> int:
     if args.command == "pack":
         return cmd_pack(args)
     if args.command == "test":
-        return cmd_test(args)
+        return cmd_test(args, executor)
     if args.command == "calibrate":
         return cmd_calibrate(args, executor)
     if args.command == "import-fishtank":
@@ -832,9 +835,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from fjcal.parallel import get_executor
 
     try:
-        executor = get_executor(
-            getattr(args, "parallel", "serial") if args.command == "calibrate" else "serial"
-        )
+        # calibrate spreads tests over the ranks; test runs one LAMMPS over all of them (its
+        # executor only says which rank is the root that holds --out and writes)
+        mode = {"calibrate": getattr(args, "parallel", "serial"), "test": "auto"}
+        executor = get_executor(mode.get(args.command, "serial"))
     except Exception as exc:
         _configure_logging(args.verbose, args.quiet)
         code, text = _failure(exc)

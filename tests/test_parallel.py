@@ -257,3 +257,50 @@ def test_cli_refuses_ranks_per_test_that_do_not_divide_the_ranks(tmp_path, caplo
     assert main(["calibrate", str(case), "--out", str(out), "--parallel", "serial"]) == 2
     assert "parallel.ranks_per_test = 2: must divide" in caplog.text
     assert not out.exists()
+
+
+@pytest.mark.lammps
+@pytest.mark.mpi
+@pytest.mark.requires_plugin
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec")
+def test_fjcal_test_on_two_ranks_runs_one_lammps_over_both(tmp_path):
+    """`mpiexec -n 2 fjcal test ucs SPEC ...`: one LAMMPS decomposed over both ranks, the root
+    holding --out (the second rank was refused by the root's own lock and the run hung); the
+    same macro-properties as the serial command within the 1-vs-2-rank closeness above."""
+    pytest.importorskip("mpi4py")
+    from fjcal.config import Packing
+    from fjcal.specimen import pack
+
+    root = Path(__file__).resolve().parents[1]
+    quick = root / "inputs" / "rewan-quick.yaml"
+    spec = pack(Packing(width=0.02, height=0.04, resolution=10), tmp_path / "specimen", seed=3)
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    results = {}
+    for n in (1, 2):
+        out = tmp_path / f"ucs-{n}"
+        cmd = [
+            sys.executable,
+            "-m",
+            "fjcal.cli",
+            "test",
+            "ucs",
+            str(spec.directory),
+            "--micro",
+            str(quick),
+            "--case",
+            str(quick),
+            "--out",
+            str(out),
+        ]
+        if n > 1:
+            cmd = [str(MPIEXEC), "-n", str(n), *cmd]
+        run = subprocess.run(
+            cmd, capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path, check=False
+        )
+        assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
+        assert "in use by another fjcal run" not in run.stderr
+        results[n] = json.loads((out / "result.json").read_text())
+    one, two = results[1], results[2]
+    assert one["success"] and two["success"]
+    for name, tol in (("E", 0.01), ("nu", 0.05), ("sigma_c", 0.05)):
+        assert abs(two[name] - one[name]) <= tol * abs(one[name]), (name, one[name], two[name])
