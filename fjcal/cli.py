@@ -403,8 +403,19 @@ def _max_particles(args: argparse.Namespace) -> int:
 
 
 def cmd_pack(args: argparse.Namespace) -> int:
+    from fjcal.parallel import launched_under_mpi
     from fjcal.specimen import pack
 
+    if launched_under_mpi():
+        from mpi4py import MPI
+
+        if MPI.COMM_WORLD.Get_size() > 1:  # every rank would pack the same folder
+            raise CaseError(
+                f"fjcal pack on {MPI.COMM_WORLD.Get_size()} MPI ranks: a packing runs on one "
+                "rank; run it without mpiexec (a calibration packs its specimens side by side "
+                "over its ranks)",
+                key="mpiexec",
+            )
     case = _load_case(args.case, args.resolution, args.seed, levels=False)
     _claim(args, args.out, new=True)  # a refused packing leaves no folder behind (outdir)
     start = time.perf_counter()

@@ -304,3 +304,36 @@ def test_fjcal_test_on_two_ranks_runs_one_lammps_over_both(tmp_path):
     assert one["success"] and two["success"]
     for name, tol in (("E", 0.01), ("nu", 0.05), ("sigma_c", 0.05)):
         assert abs(two[name] - one[name]) <= tol * abs(one[name]), (name, one[name], two[name])
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec")
+def test_fjcal_pack_on_two_ranks_is_refused(tmp_path):
+    """A packing is serial: `mpiexec -n 2 fjcal pack` would have two ranks pack one folder (the
+    second was refused by the first's lock, mid-run); now every rank stops at once, exit 2,
+    nothing written."""
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "spec"
+    run = subprocess.run(
+        [
+            str(MPIEXEC),
+            "-n",
+            "2",
+            sys.executable,
+            "-m",
+            "fjcal.cli",
+            "pack",
+            str(root / "inputs" / "rewan-quick.yaml"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+        check=False,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    assert run.returncode == 2, run.stderr[-2000:]
+    assert "fjcal pack on 2 MPI ranks" in run.stderr and "Traceback" not in run.stderr
+    assert not out.exists()
