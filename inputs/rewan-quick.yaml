@@ -68,9 +68,9 @@ calibration:
   max_iterations: 6            # QUICK: cap per pair and pass (rewan.yaml: 12); may stop before tolerance
   outer_iterations: 4          # phi_b outer passes (Sect. 4.2, Fig. 8), as rewan.yaml
   initial_ten: 1.0e6           # Pa, the "arbitrarily low" sigma_b,m for the first c_b/sigma_b pair: Sect. 4.2
-  replicates: 1                # QUICK: one packing (rewan.yaml: 3). Two would double the run time and their
+  replicates: 1                # QUICK: one packing (rewan.yaml: 7). Two would double the run time and their
                                # standard error, from one degree of freedom, is too rough to steer the
-                               # noise-aware acceptance; at R = 10 the packing scatter (nu ~10 %, sigma_c ~5 %)
+                               # noise-aware acceptance; at R = 10 the packing scatter (sd/mean E 3.6 %, nu 10 %, sigma_c 21 % over 6 packings)
                                # exceeds what N = 2 can resolve at 5 % anyway. The held-out check below says
                                # what the one-packing result is worth on other packings
   verify_replicates: 3         # held-out check: the result on 3 packings never used (seeds seed + 1000 + j);
