@@ -144,9 +144,10 @@ def test_restart_continues_exactly(tmp_path: Path) -> None:
     """A restart written past first cracking continues bit for bit like the uninterrupted run.
 
     Run A: the specimen runs N = 900 steps (52 elements broken), writes a restart file and
-    continues M = 500 steps. Run B, a fresh instance: read_restart, the non-restart settings
-    re-issued (atom sorting off, comm_modify vel yes and cutoff, neighbor settings, the fixes
-    with their IDs, so ``fix move`` resumes its trajectory, the computes), ``run 0``, ``run M``.
+    continues M = 500 steps. Run B, a fresh instance: read_restart, ``pair_style granular`` and
+    the non-restart settings re-issued (atom sorting off, comm_modify vel yes and cutoff,
+    neighbor settings, the fixes with their IDs, so ``fix move`` resumes its trajectory, the
+    computes), ``run 0``, ``run M``.
     Bond style, coefficients, seed and the whole joint state (reference distance, strengths,
     gap, rotation, shear displacement, element states and shear forces) come from the file.
 
@@ -173,6 +174,10 @@ def test_restart_continues_exactly(tmp_path: Path) -> None:
 
     with open_lammps() as lmp:
         lmp.command(f"read_restart {restart}")
+        # pair granular (LAMMPS 22 Jul 2025) neither stores its global cutoff in a restart file
+        # nor initializes it in its constructor: re-issuing the style only resets it (the
+        # coefficients stay), else the contact cutoff is whatever the heap held
+        lmp.command("pair_style granular")
         lmp.commands_list(H.specimen_settings())
         lmp.command("run 0")
         counts_restart = np.array(lmp.numpy.extract_compute("cr", STYLE_GLOBAL, TYPE_VECTOR))
