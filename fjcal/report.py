@@ -416,6 +416,12 @@ def _ensemble_lines(summary: Mapping[str, Any], tol: float) -> list[str]:
             f"Calibrated values: evaluation {where} of the record (all targets at the calibrated "
             f"micro-properties), {what}."
         )
+        failed = list(summary.get("failed_tests") or ())
+        if failed:
+            lines.append(
+                f"The {', '.join(failed)} test failed in that evaluation: the properties it "
+                "measures are missing from Table 4."
+            )
     held = summary.get("verification")
     run = summary.get("verification_run") or {}
     if held:

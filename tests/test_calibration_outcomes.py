@@ -62,12 +62,13 @@ def test_failed_triaxial_in_a_non_final_pass_never_becomes_a_nan_micro_property(
     assert all(math.isfinite(v) for v in result.micro.to_dict().values())
     # the UCS and tension of the failed outer evaluation belong to the reported set; phi has none
     summary = _assert_one_evaluation_at_the_micro(rock, tmp_path, absent=("phi",))
-    assert summary["flag"] == "failed"
+    assert summary["flag"] == "failed" and summary["failed_tests"] == ["triaxial"]
     report = write_report(result, tmp_path / "record.jsonl", tmp_path).read_text()
     assert (
         "NOT converged" in report
         and "| Internal friction angle, phi (deg) | 54.70 | N/A |" in report
     )
+    assert "The triaxial test failed in that evaluation" in report
 
 
 def test_a_failed_inner_pair_reports_the_state_before_it(tmp_path):

@@ -314,10 +314,11 @@ def test_verification_off_and_skipped(tmp_path):
     rock = SyntheticRock(fail_on="triaxial")
     failed = calibrate(make_case(verify_replicates=2), rock, tmp_path / "failed")
     assert failed.flag == "failed" and failed.verification is None
+    assert failed.failed_tests == ("triaxial",)
     assert failed.verification_run == {
         "seeds": [1007, 1008],
-        "skipped": "the evaluation at the calibrated micro-properties gave no phi (flag "
-        "failed); the held-out packings would not either",
+        "skipped": "the triaxial test failed at the calibrated micro-properties (evaluation "
+        f"{failed.macro_eval}, flag failed); the held-out packings would fail it too",
     }
     assert all(s == (7,) for s in rock.seeds_seen)
 
@@ -484,6 +485,7 @@ def test_a_dropped_nu_does_not_skip_the_held_out_packings(tmp_path):
     rock = _NoNu()
     result = calibrate(make_case(verify_replicates=2), rock, tmp_path, method="secant")
     assert result.flag == "failed" and "nu" in result.message
+    assert result.failed_tests == ()  # the UCS stood, without its nu
     assert rock.seeds_seen[-1] == (1007, 1008)
     assert result.verification["nu"]["n"] == 0 and result.verification["nu"]["mean"] is None
     assert result.verification["E"]["n"] == 2 and result.verification["sigma_t"]["n"] == 2

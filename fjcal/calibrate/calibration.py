@@ -44,7 +44,7 @@ from fjcal.calibrate.record import (
     RecordError,
     write_json_atomic,
 )
-from fjcal.calibrate.results import ERROR_KEYS, CalibrationResult, Progress
+from fjcal.calibrate.results import CalibrationResult, Progress
 from fjcal.calibrate.sequence import calibrate_level
 from fjcal.calibrate.verification import verify_held_out
 from fjcal.config import Case, CaseError, Micro, case_from_dict, dump_micro
@@ -58,9 +58,6 @@ __all__ = [
     "level_plan",
     "read_finished",
 ]
-
-_DROPPABLE: tuple[str, ...] = ("nu",)
-"""Targets a successful lab test may leave unmeasured (see :func:`_verification`)."""
 
 logger = logging.getLogger("fjcal.calibrate")
 
@@ -458,15 +455,19 @@ def _verification(
     seeds = list(level.case.verification_seeds())
     if not seeds:
         return None, None
-    # nu is the one target a successful test can leave out (an impossible value is dropped,
-    # the UCS stands: fjcal.lab.results.UCSResult.MACRO_EXTRA); the held-out packings may well
-    # measure it, so only a target whose test failed skips the verification
-    missing = [key for key in ERROR_KEYS if key not in final.errors and key not in _DROPPABLE]
-    if missing:
+    # a test that failed at the calibrated micro-properties would fail on the held-out packings
+    # too; a property a successful test left out (an impossible nu is dropped, the UCS stands:
+    # fjcal.lab.results.UCSResult.MACRO_EXTRA) they may well measure, so it does not skip them
+    why = ""
+    if final.macro_eval is None:
+        why = "no evaluation was made at the calibrated micro-properties"
+    elif final.failed_tests:
         why = (
-            f"the evaluation at the calibrated micro-properties gave no {', '.join(missing)} "
-            f"(flag {final.flag}); the held-out packings would not either"
+            f"the {', '.join(final.failed_tests)} test failed at the calibrated "
+            f"micro-properties (evaluation {final.macro_eval}, flag {final.flag}); the held-out "
+            "packings would fail it too"
         )
+    if why:
         logger.log(
             logging.INFO if is_root else logging.DEBUG, "held-out verification skipped: %s", why
         )

@@ -47,6 +47,15 @@ __all__ = ["Calibrator", "Eta", "SequenceStop"]
 logger = logging.getLogger("fjcal.calibrate")
 
 
+def _failed_tests(ev: Evaluation | None) -> tuple[str, ...]:
+    """The tests that failed in ``ev`` (its record line's per-test results), in test order."""
+    if ev is None or ev.success:
+        return ()
+    results = ev.line.get("results") or {}
+    failed = tuple(t for t in ev.tests if not (results.get(t) or {}).get("success", False))
+    return failed or tuple(ev.tests)  # a failed evaluation without per-test results: all
+
+
 class SequenceStop(Exception):
     """A pair could not converge: ends the sequence (carries the pair's outcome)."""
 
@@ -170,6 +179,7 @@ class Calibrator:
             lab_calls_this_run=self.evaluate.lab_calls_this_run,
             macro_eval=ev.index if ev is not None else None,
             standard_errors=ses,
+            failed_tests=_failed_tests(ev),
             replicates=self.seeds,
         )
 

@@ -219,6 +219,10 @@ class CalibrationResult:
         no evaluation was made).
     standard_errors
         Standard error of each mean in ``macro`` (its units; None for one packing).
+    failed_tests
+        The tests that failed in evaluation ``macro_eval`` (empty when all succeeded, or when
+        no evaluation was made): a property missing from ``macro`` is missing because its test
+        failed there, or because that successful test could not measure it (an impossible nu).
     replicates
         Seeds of the packings every evaluation ran on (replicate 0 is ``seed``).
     verification
@@ -252,6 +256,7 @@ class CalibrationResult:
     lab_calls_this_run: int = 0
     macro_eval: int | None = None
     standard_errors: dict[str, float | None] = field(default_factory=dict)
+    failed_tests: tuple[str, ...] = ()
     replicates: tuple[int, ...] = ()
     verification: dict[str, dict[str, Any]] | None = None
     verification_run: dict[str, Any] | None = None
@@ -281,6 +286,7 @@ class CalibrationResult:
             "lab_calls_this_run": self.lab_calls_this_run,
             "macro_eval": self.macro_eval,
             "standard_errors": dict(self.standard_errors),
+            "failed_tests": list(self.failed_tests),
             "replicates": list(self.replicates),
             "verification": self.verification,
             "verification_run": self.verification_run,
@@ -362,6 +368,7 @@ class CalibrationResult:
             lab_calls_this_run=int(summary.get("lab_calls_this_run", 0)),
             macro_eval=summary.get("macro_eval"),
             standard_errors=dict(summary.get("standard_errors") or {}),
+            failed_tests=tuple(summary.get("failed_tests") or ()),
             replicates=tuple(summary.get("replicates") or ()),
             verification=summary.get("verification"),
             verification_run=summary.get("verification_run"),
