@@ -13,6 +13,29 @@ import pytest
 
 from fjcal.parallel import MPIExecutor, SerialExecutor, schedule
 
+MPIEXEC = Path(sys.prefix) / "bin" / "mpiexec"
+ROOT = Path(__file__).resolve().parents[1]
+RANKS_SCRIPT = Path(__file__).resolve().with_name("mpi_ranks_per_test.py")
+
+
+def _run(
+    argv: list[str], *, ranks: int = 1, cwd: Path, timeout: float = 600
+) -> subprocess.CompletedProcess:
+    """``argv`` (a Python command line) on ``ranks`` MPI ranks (``mpiexec -n`` unless 1), with
+    this checkout first on the path and the built plugin named; its exit code is the caller's."""
+    from fjcal import plugin_path
+    from fjcal.session import has_plugin
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    if has_plugin():
+        env["FJCAL_PLUGIN"] = str(plugin_path())
+    cmd = [sys.executable, *argv]
+    if ranks > 1:
+        cmd = [str(MPIEXEC), "-n", str(ranks), *cmd]
+    return subprocess.run(
+        cmd, capture_output=True, text=True, timeout=timeout, env=env, cwd=cwd, check=False
+    )
+
 
 def test_equal_costs_are_round_robin():
     assert schedule([1.0] * 7, 2) == [0, 1, 0, 1, 0, 1, 0]
@@ -96,7 +119,7 @@ with open(f"{sys.argv[1]}/rank{ex.rank}.json", "w") as f:
 
 
 @pytest.mark.mpi
-@pytest.mark.skipif(not (Path(sys.prefix) / "bin" / "mpiexec").exists(), reason="no mpiexec")
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="no mpiexec")
 def test_mpi_ranks_wait_without_spinning(tmp_path):
     """Under mpiexec -n 2 both ranks get every result in task order, tasks follow the cost
     plan, and the rank that finishes first waits without burning its core (MPICH's blocking
@@ -104,22 +127,7 @@ def test_mpi_ranks_wait_without_spinning(tmp_path):
     pytest.importorskip("mpi4py")
     script = tmp_path / "wait.py"
     script.write_text(_WAIT_SCRIPT)
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    run = subprocess.run(
-        [
-            str(Path(sys.prefix) / "bin" / "mpiexec"),
-            "-n",
-            "2",
-            sys.executable,
-            str(script),
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=env,
-        check=False,
-    )
+    run = _run([str(script), str(tmp_path)], ranks=2, cwd=tmp_path, timeout=120)
     assert run.returncode == 0, run.stderr
     lines = [json.loads((tmp_path / f"rank{r}.json").read_text()) for r in (0, 1)]
     for line in lines:
@@ -133,26 +141,10 @@ def test_mpi_ranks_wait_without_spinning(tmp_path):
 # ------------------------------------------------------------------------------------------------
 # several ranks per test
 
-MPIEXEC = Path(sys.prefix) / "bin" / "mpiexec"
-RANKS_SCRIPT = Path(__file__).resolve().with_name("mpi_ranks_per_test.py")
-
 
 def _mpiexec(n: int, *args: str, cwd: Path) -> None:
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    from fjcal import plugin_path
-    from fjcal.session import has_plugin
-
-    if has_plugin():
-        env["FJCAL_PLUGIN"] = str(plugin_path())
-    run = subprocess.run(
-        [str(MPIEXEC), "-n", str(n), sys.executable, str(RANKS_SCRIPT), *args],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env,
-        cwd=cwd,
-        check=False,
-    )
+    """The helper script :data:`RANKS_SCRIPT` on ``n`` ranks, which must exit 0."""
+    run = _run([str(RANKS_SCRIPT), *args], ranks=n, cwd=cwd)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
 
 
@@ -271,32 +263,14 @@ def test_fjcal_test_on_two_ranks_runs_one_lammps_over_both(tmp_path):
     from fjcal.config import Packing
     from fjcal.specimen import pack
 
-    root = Path(__file__).resolve().parents[1]
-    quick = root / "inputs" / "rewan-quick.yaml"
+    quick = ROOT / "inputs" / "rewan-quick.yaml"
     spec = pack(Packing(width=0.02, height=0.04, resolution=10), tmp_path / "specimen", seed=3)
-    env = {**os.environ, "PYTHONPATH": str(root)}
     results = {}
     for n in (1, 2):
         out = tmp_path / f"ucs-{n}"
-        cmd = [
-            sys.executable,
-            "-m",
-            "fjcal.cli",
-            "test",
-            "ucs",
-            str(spec.directory),
-            "--micro",
-            str(quick),
-            "--case",
-            str(quick),
-            "--out",
-            str(out),
-        ]
-        if n > 1:
-            cmd = [str(MPIEXEC), "-n", str(n), *cmd]
-        run = subprocess.run(
-            cmd, capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path, check=False
-        )
+        argv = ["-m", "fjcal.cli", "test", "ucs", str(spec.directory), "--micro", str(quick)]
+        argv += ["--case", str(quick), "--out", str(out)]
+        run = _run(argv, ranks=n, cwd=tmp_path)
         assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
         assert "in use by another fjcal run" not in run.stderr
         results[n] = json.loads((out / "result.json").read_text())
@@ -312,28 +286,9 @@ def test_fjcal_pack_on_two_ranks_is_refused(tmp_path):
     """A packing is serial: `mpiexec -n 2 fjcal pack` would have two ranks pack one folder (the
     second was refused by the first's lock, mid-run); now every rank stops at once, exit 2,
     nothing written."""
-    root = Path(__file__).resolve().parents[1]
     out = tmp_path / "spec"
-    run = subprocess.run(
-        [
-            str(MPIEXEC),
-            "-n",
-            "2",
-            sys.executable,
-            "-m",
-            "fjcal.cli",
-            "pack",
-            str(root / "inputs" / "rewan-quick.yaml"),
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-        check=False,
-        env={**os.environ, "PYTHONPATH": str(root)},
-    )
+    argv = ["-m", "fjcal.cli", "pack", str(ROOT / "inputs" / "rewan-quick.yaml"), "--out", str(out)]
+    run = _run(argv, ranks=2, cwd=tmp_path, timeout=300)
     assert run.returncode == 2, run.stderr[-2000:]
     assert "fjcal pack on 2 MPI ranks" in run.stderr and "Traceback" not in run.stderr
     assert not out.exists()
