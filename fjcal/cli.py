@@ -163,9 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
         "test",
         help="run one lab test on a packed specimen",
         description="Run one lab test on a packed specimen. To check a calibration, run "
-        "`fjcal test ucs RUN/specimen --micro RUN/micro.yaml --out CHECK`: the loading settings "
-        "and targets come from RUN/case.yaml (found beside --micro) and the seed is the "
-        "specimen's, so the test runs exactly as the calibration's tests did.",
+        "`fjcal test ucs RUN/specimen --micro RUN/micro.yaml --out CHECK` (with "
+        "calibration.levels: RUN/level-N/specimen and RUN/level-N/micro.yaml of the last "
+        "level N): the loading settings and targets come from the case.yaml found beside "
+        "--micro and the seed is the specimen's, so the test runs exactly as the calibration's "
+        "tests did.",
     )
     t.add_argument("test", choices=tuple(TESTS))
     t.add_argument("specimen", type=Path, help="specimen directory written by `fjcal pack`")

@@ -16,11 +16,11 @@
 #   cycle after installation, each element has area 2 R t / N_r and kn = E*/(R1 + R2) does not
 #   depend on lambda (PFC 7 manual, flat-joint model, Eqs 2, 19, 29), so a joint's stiffness and
 #   strength scale with lambda; fjcal follows that geometry (doc/bond_flatjoint.rst, doc/pfc.md).
-# - At lambda = 0.58, Table 5 gives in fjcal E/E_c = 0.56 and |sigma_t|/sigma_b = 0.38 against the
-#   paper's 0.951 and 0.671 (about 1/0.58 apart), and an affine bound of the joint network caps
-#   E at 0.60 E_c; at lambda = 1 one R = 20 packing gave E 9.60 GPa and |sigma_t| 2.92 MPa against
-#   Table 4's 9.70 and 3.00 (issue 11, measured with fjcal). The paper's runs behave as if lambda
-#   were effectively 1.
+# - At lambda = 0.58, Table 5 gives in fjcal E/E_c = 0.55 and |sigma_t|/sigma_b = 0.40 (means of 3
+#   packings at R = 20) against the paper's 0.951 and 0.671 (about 1/0.58 apart), and an affine
+#   bound of the joint network caps E at 0.60 E_c; at lambda = 1 the same 3 packings gave E 9.55
+#   GPa and |sigma_t| 3.09 MPa against Table 4's 9.70 and 3.00 (bench/forward_rewan.py, README
+#   "Reproducing Tsang et al. 2023"). The paper's runs behave as if lambda were effectively 1.
 # - lambda = 1 is FISHTank's default (fjm_rmulVal, and PFC's fj_rmul) and Itasca's own 2D
 #   flat-jointed example uses it (github siyuanxu/PFC-fishPKG,
 #   ExampleProjects/MatGen-FlatJointed/mpParams.p2dat). fj_rmul "must be specified before cycling;

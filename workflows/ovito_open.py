@@ -9,7 +9,8 @@ series) holds three dumps written at the end of the test:
   bonded``): OVITO's dump local reader needs to be told that the rows are bonds and which
   column is what ("File column mapping ... is empty" otherwise). Here they become the bonds of
   the discs, with the properties ``Bond Type`` (1 bonded, 2 slit, 3 gapped), ``Distance`` (m),
-  ``Normal Force`` and ``Shear Force`` (N per metre of thickness, tension positive), ``Bonded
+  ``Normal Force`` and ``Shear Force`` (N per metre of thickness; normal force compression
+  positive, as the bond style's), ``Bonded
   Elements`` (how many of the joint's N_r elements are still bonded) and, from
   ``cracks.dump``, ``Tensile Cracks`` and ``Shear Cracks`` (its elements that failed so) and a
   ``Color`` by state: intact grey, partly broken orange, fully broken red.
