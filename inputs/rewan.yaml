@@ -72,12 +72,16 @@ calibration:
                                # R = 20 the packing-to-packing sd/mean is E 0.9 %, nu 6.6 %, sigma_c 7.5 %,
                                # |sigma_t| 7.2 % (10 packings, bench/nu_scatter.py, bench/README.md), so the mean
                                # of N has SE = sd/sqrt(N): N = 7 puts every SE below the 3 % tolerance (N = 3:
-                               # about 4 %, flagged noise-limited). Cost: 7x one packing; spread it over ranks
-                               # (mpiexec -n 7 or more), or run --replicates 3 and quote the standard errors
+                               # about 4 %, flagged noise-limited). At the calibrated micro-properties the
+                               # scatter is larger: the cold run (README) ended with SE nu 2.6 %, |sigma_t|
+                               # 3.4 %, sigma_c 3.3 %, ratio 5.7 % (N = 9 for 3 % on the strengths). Cost: 7x
+                               # one packing; spread it over ranks (mpiexec -n 7 or more), or run
+                               # --replicates 3 and quote the standard errors
   verify_replicates: 3         # held-out check at the end: the result on 3 packings never used (seeds
                                # seed + 1000 + j), mean, sd and error of every property: the figures to quote
   levels:                      # coarse to fine, each level from the previous one's result (a cold run at R = 20
-                               # from the paper's iteration-1 values did not converge in 4 passes, ~2 h)
+                               # from the paper's iteration-1 values did not converge in 4 passes, ~2 h; with
+                               # these levels a cold run on 2 ranks converged in 38 + 18 evaluations, ~2.5 h)
     - resolution: 10           # level 1: the quick preset's specimen and rate, on one packing (minutes a pass)
       step_strain: 1.0e-7
       tolerance: 0.05
